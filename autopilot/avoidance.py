@@ -1,0 +1,166 @@
+"""Obstacle avoidance (paper section IV): a route around the inflated obstacles.
+
+Input: the vehicle's position and heading, the mission polyline, the obstacles.
+Output: a detour route (polyline) back to the path, or "path clear", or "no path".
+
+- Obstacles are inflated by the safety radius AVD_MARGIN into convex zones.
+- The intended track under path following (the vehicle's line into the path at the
+  current intercept angle, then the path itself, up to AVD_HORIZON ahead) is checked
+  against the zones. If it is blocked, a detour is planned to a rejoin point on the
+  path AVD_REJOIN past the blocked stretch.
+- The side of the first blocking obstacle is the paper's Eq. 13 (leftmost vertex if
+  delta_l <= delta_r, else rightmost), latched for that obstacle until it is passed;
+  the route on that side is the shortest path in the visibility graph over all zones,
+  so it is never trapped by several obstacles. If that side has no route, the other
+  side is taken; if neither, there is no path.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .frames import wrap_pi
+from .geometry import TOL, ConvexSet, inflate_obstacle, segments_cross
+from .visgraph import VisibilityGraph
+
+
+def clip_segment(ax, ay, bx, by, poly_N, poly_d, valid, tol=TOL):
+    """Cyrus-Beck: parameter interval (t0, t1) of segment a->b strictly inside the
+    convex polygon given by normals/offsets, or None."""
+    dx, dy = bx - ax, by - ay
+    t0, t1 = 0.0, 1.0
+    for (nx, ny), d, ok in zip(poly_N, poly_d, valid):
+        if not ok:
+            continue
+        num = d - tol - (nx * ax + ny * ay)
+        den = nx * dx + ny * dy
+        if den == 0.0:
+            if num < 0.0:
+                return None
+            continue
+        t = num / den
+        if den > 0.0:
+            t1 = min(t1, t)
+        else:
+            t0 = max(t0, t)
+        if t0 >= t1:
+            return None
+    return t0, t1
+
+
+class Avoider:
+    def __init__(self, obstacles, margin_m: float, circle_sides: int = 8):
+        self.obstacles = list(obstacles)
+        self.margin = margin_m
+        self.zones = [inflate_obstacle(o, margin_m, circle_sides) for o in self.obstacles]
+        self.cs = ConvexSet(self.zones)
+        self._graph = None
+        self.latched: dict[int, int] = {}  # obstacle index -> +1 left / -1 right
+
+    @property
+    def graph(self) -> VisibilityGraph:
+        if self._graph is None:
+            self._graph = VisibilityGraph(self.zones)
+        return self._graph
+
+    def __len__(self):
+        return len(self.zones)
+
+    # -- checks --------------------------------------------------------------
+    def inside(self, p, tol=TOL) -> list[int]:
+        if not self.zones:
+            return []
+        return np.nonzero(self.cs.inside([p], tol)[0])[0].tolist()
+
+    def segments_blocked(self, A, B, clearance: float = 0.0, ignore_at=None) -> bool:
+        """Any of the segments A[k]-B[k] comes within `clearance` of the inside of a
+        zone. ignore_at: a point whose containing zones are not tested (the vehicle may
+        leave a zone it drifted into)."""
+        if not self.zones or len(A) == 0:
+            return False
+        ignore = None
+        if ignore_at is not None:
+            inz = self.inside(ignore_at)
+            if inz:
+                ignore = np.zeros((len(A), len(self.zones)), dtype=bool)
+                ignore[:, inz] = True
+        return bool(self.cs.segments_blocked(A, B, tol=-clearance, ignore=ignore).any())
+
+    def blocked_intervals(self, legs, k0: int, s0: float, length: float, clearance=0.0):
+        """Stretches of the path inside zones, from (leg k0, along s0) for `length` m.
+        Returns sorted [(S_in, S_out)] in metres from the start point, merged."""
+        out = []
+        S = 0.0
+        s = s0
+        for k in range(k0, len(legs)):
+            leg = legs[k]
+            s_start = max(0.0, min(s, leg.length))
+            ax, ay = leg.point_at(s_start)
+            bx, by = leg.x1, leg.y1
+            seg_len = leg.length - s_start
+            if seg_len > 1e-9:
+                for z in range(len(self.zones)):
+                    iv = clip_segment(ax, ay, bx, by, self.cs.N[z], self.cs.d[z],
+                                      self.cs.valid[z], tol=-clearance)
+                    if iv is not None:
+                        out.append((S + iv[0] * seg_len, S + iv[1] * seg_len, z))
+            S += seg_len
+            s = 0.0
+            if S >= length:
+                break
+        out.sort()
+        merged = []
+        for a, b, z in out:
+            if merged and a <= merged[-1][1] + 1e-9:
+                merged[-1][1] = max(merged[-1][1], b)
+                merged[-1][2].append(z)
+            else:
+                merged.append([a, b, [z]])
+        return [(a, b, zs) for a, b, zs in merged if a < length]
+
+    # -- planning ------------------------------------------------------------
+    def eq13_side(self, z: int, x: float, y: float, psi: float) -> int:
+        """Eq. 13: +1 (leftmost vertex) if delta_l <= delta_r, else -1 (rightmost).
+        Leftmost/rightmost are the zone's extreme bearings seen from the vehicle."""
+        poly = self.cs.polygons[z]
+        ref = math.atan2(poly[:, 1].mean() - y, poly[:, 0].mean() - x)
+        rel = [wrap_pi(math.atan2(py - y, px - x) - ref) for px, py in poly]
+        psi_l = ref + max(rel)
+        psi_r = ref + min(rel)
+        d_l = abs(wrap_pi(psi_l - psi))
+        d_r = abs(wrap_pi(psi_r - psi))
+        return 1 if d_l <= d_r else -1
+
+    def route(self, start, goal, first_zone=None, side=0):
+        """Shortest route start -> goal; with side != 0, passing first_zone on that
+        side (+1 left, -1 right of the line start -> goal)."""
+        if first_zone is None or side == 0:
+            return self.graph.shortest_path(start, goal)
+        poly = self.cs.polygons[first_zone]
+        cx, cy = poly[:, 0].mean(), poly[:, 1].mean()
+        dx, dy = goal[0] - start[0], goal[1] - start[1]
+        L = math.hypot(dx, dy) or 1.0
+        # a ray from the zone to the side *not* taken; routes must not cross it
+        rx, ry = (dy / L, -dx / L) if side > 0 else (-dy / L, dx / L)
+        far = 1e5
+        ray = ((cx, cy), (cx + far * rx, cy + far * ry))
+        return self.graph.shortest_path(start, goal, forbid=ray)
+
+    def side_of(self, route, z: int) -> int:
+        """Which side of zone z a route passes: +1 left, -1 right of start->goal."""
+        (sx, sy), (gx, gy) = route[0], route[-1]
+        poly = self.cs.polygons[z]
+        cx, cy = poly[:, 0].mean(), poly[:, 1].mean()
+        # the side of the zone centre relative to the route: right of the route = route passes left
+        for i in range(len(route) - 1):
+            (ax, ay), (bx, by) = route[i], route[i + 1]
+            dx, dy = gx - sx, gy - sy
+            L = math.hypot(dx, dy) or 1.0
+            nx, ny = -dy / L, dx / L  # left normal of start->goal
+            far = 1e5
+            if segments_cross((ax, ay), (bx, by), (cx, cy), (cx + far * nx, cy + far * ny)):
+                return 1
+            if segments_cross((ax, ay), (bx, by), (cx, cy), (cx - far * nx, cy - far * ny)):
+                return -1
+        return 0

@@ -1,0 +1,160 @@
+"""The autopilot's one parameter table (also served over the MAVLink parameter protocol).
+
+Names are at most 16 characters (MAVLink param_id). Every tunable gain of guidance,
+estimation, avoidance and control is here; code reads them from a `Params` object and
+re-reads after a set, so all are live-settable.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from uqh_sitl.vehicle import VehicleParams, load_vehicle
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    default: float
+    kind: type  # int or float
+    desc: str
+    lo: float = -math.inf
+    hi: float = math.inf
+
+
+# Guidance laws selectable with GD_LAW
+LAW_PAPER, LAW_PROP, LAW_L1 = 0, 1, 2
+LAW_NAMES = {LAW_PAPER: "paper", LAW_PROP: "proportional", LAW_L1: "l1"}
+
+_SPECS = [
+    # guidance (paper Eq. 4-8)
+    ParamSpec("GD_LAW", LAW_PAPER, int, "guidance law: 0 paper (EKF prediction + saturation), 1 proportional (Eq. 6 on raw eps), 2 L1 (Park, Deyst & How 2007)", 0, 2),
+    ParamSpec("GD_KC", 1.0, float, "Kc of Eq. 8 (rad per rad of f)", 0.0, 10.0),
+    ParamSpec("GD_TS", 0.5, float, "Ts of Eq. 5: prediction horizon (s)", 0.0, 10.0),
+    ParamSpec("GD_T1", math.pi / 3, float, "T1 of Eq. 7: saturation level (rad)", 0.0, math.pi / 2),
+    ParamSpec("GD_T2", 1.5, float, "T2 of Eq. 7: slope (1/m)", 0.0, 10.0),
+    ParamSpec("GD_T3", 3.0, float, "T3 of Eq. 7: half-saturation distance (m)", 0.0, 100.0),
+    ParamSpec("GD_RATE_HZ", 50.0, float, "guidance and EKF rate (Hz)", 1.0, 250.0),
+    ParamSpec("GD_PROP_KC", 0.05, float, "proportional law gain (rad/m), Eq. 6 on raw eps", 0.0, 5.0),
+    ParamSpec("GD_L1_DIST", 20.0, float, "L1 law: look-ahead distance L1 (m)", 1.0, 500.0),
+    ParamSpec("GD_L1_TAU", 0.35, float, "L1 law: heading lead that yields the commanded turn rate (s)", 0.01, 5.0),
+    # EKF on [Uf, dpsi] (Eq. 9-12, filterpy)
+    ParamSpec("EKF_Q_U", 0.05, float, "process noise of Uf per step (m/s, 1-sigma)", 0.0, 10.0),
+    ParamSpec("EKF_Q_DPSI", 0.02, float, "process noise of dpsi per step (rad, 1-sigma)", 0.0, 3.0),
+    ParamSpec("EKF_R_VEL", 0.1, float, "velocity measurement noise (m/s, 1-sigma)", 1e-4, 10.0),
+    # mission / navigation
+    ParamSpec("WPNAV_SPEED", 10.0, float, "forward speed Uf_ref (m/s)", 0.5, 20.0),
+    ParamSpec("WPNAV_RADIUS", 2.0, float, "default waypoint acceptance radius (m)", 0.1, 100.0),
+    ParamSpec("WPNAV_ACCEL", 3.0, float, "horizontal acceleration limit of the position hold (m/s^2)", 0.5, 9.0),
+    ParamSpec("TKOFF_ALT", 10.0, float, "default take-off altitude (m)", 1.0, 120.0),
+    ParamSpec("TKOFF_SPEED", 2.5, float, "climb rate on take-off (m/s)", 0.2, 5.0),
+    ParamSpec("LAND_SPEED", 1.0, float, "descent rate on landing (m/s)", 0.2, 3.0),
+    ParamSpec("RTL_ALT", 1000.0, float, "RTL altitude (cm, ArduPilot units)", 0.0, 10000.0),
+    # avoidance (paper section IV)
+    ParamSpec("AVD_ENABLE", 1, int, "obstacle avoidance on exclusion fences", 0, 1),
+    ParamSpec("AVD_MARGIN", 5.0, float, "safety radius: obstacles inflated by it (m)", 0.0, 100.0),
+    ParamSpec("AVD_HORIZON", 60.0, float, "look-ahead along the intended track (m)", 5.0, 2000.0),
+    ParamSpec("AVD_REJOIN", 20.0, float, "rejoin the path this far past a blocked stretch (m)", 0.0, 500.0),
+    ParamSpec("AVD_HYST", 1.0, float, "extra clearance needed to end avoidance (m)", 0.0, 20.0),
+    ParamSpec("AVD_RATE_HZ", 10.0, float, "rate of the blocking checks (Hz)", 1.0, 50.0),
+    # height PID (Eq. 14) + hover feed-forward
+    ParamSpec("HGT_KP", 5.6, float, "height P (N/m)", 0.0, 100.0),
+    ParamSpec("HGT_KI", 1.0, float, "height I (N/(m s))", 0.0, 100.0),
+    ParamSpec("HGT_KD", 5.6, float, "height D (N s/m)", 0.0, 100.0),
+    ParamSpec("HGT_IMAX", 3.0, float, "height integrator limit (N)", 0.0, 50.0),
+    # fuzzy-PD attitude (Eq. 15-17); ranges from natural frequency 4-6 rad/s
+    ParamSpec("YAW_KP_MIN", 0.64, float, "yaw Kp min (N m/rad)", 0.0, 100.0),
+    ParamSpec("YAW_KP_MAX", 1.44, float, "yaw Kp max (N m/rad)", 0.0, 100.0),
+    ParamSpec("YAW_KD_MIN", 0.22, float, "yaw Kd min (N m s/rad)", 0.0, 100.0),
+    ParamSpec("YAW_KD_MAX", 0.48, float, "yaw Kd max (N m s/rad)", 0.0, 100.0),
+    ParamSpec("YAW_E_RNG", 0.3, float, "yaw error that maps to NB/PB (rad); also the error clamp", 0.01, 3.14),
+    ParamSpec("YAW_DE_RNG", 1.0, float, "yaw error rate that maps to NB/PB (rad/s)", 0.01, 20.0),
+    ParamSpec("PIT_KP_MIN", 0.48, float, "pitch Kp min (N m/rad)", 0.0, 100.0),
+    ParamSpec("PIT_KP_MAX", 1.08, float, "pitch Kp max (N m/rad)", 0.0, 100.0),
+    ParamSpec("PIT_KD_MIN", 0.168, float, "pitch Kd min (N m s/rad)", 0.0, 100.0),
+    ParamSpec("PIT_KD_MAX", 0.36, float, "pitch Kd max (N m s/rad)", 0.0, 100.0),
+    ParamSpec("PIT_E_RNG", 0.3, float, "pitch error that maps to NB/PB (rad)", 0.01, 3.14),
+    ParamSpec("PIT_DE_RNG", 1.5, float, "pitch error rate that maps to NB/PB (rad/s)", 0.01, 20.0),
+    ParamSpec("ROL_KP_MIN", 0.48, float, "roll Kp min (N m/rad)", 0.0, 100.0),
+    ParamSpec("ROL_KP_MAX", 1.08, float, "roll Kp max (N m/rad)", 0.0, 100.0),
+    ParamSpec("ROL_KD_MIN", 0.168, float, "roll Kd min (N m s/rad)", 0.0, 100.0),
+    ParamSpec("ROL_KD_MAX", 0.36, float, "roll Kd max (N m s/rad)", 0.0, 100.0),
+    ParamSpec("ROL_E_RNG", 0.3, float, "roll error that maps to NB/PB (rad)", 0.01, 3.14),
+    ParamSpec("ROL_DE_RNG", 1.5, float, "roll error rate that maps to NB/PB (rad/s)", 0.01, 20.0),
+    # velocity / position loops (not in the paper; PAPER-NOTES section 4)
+    ParamSpec("VEL_KP", 1.0, float, "forward speed loop: accel per m/s of error (1/s)", 0.0, 20.0),
+    ParamSpec("VEL_KI", 0.3, float, "forward speed loop integral (1/s^2)", 0.0, 20.0),
+    ParamSpec("VEL_LAT_KP", 3.0, float, "course loop: course rate per rad of course error (1/s); velocity loop gain in hold", 0.0, 20.0),
+    ParamSpec("POS_KP", 0.6, float, "position hold: velocity per m of error (1/s)", 0.0, 10.0),
+    ParamSpec("ANGLE_MAX", 35.0, float, "tilt limit for pitch and roll commands (deg)", 1.0, 60.0),
+    # airframe model used by the mixer (defaults from the vehicle file)
+    ParamSpec("VEH_MASS", 1.4, float, "vehicle mass (kg)", 0.01, 100.0),
+    ParamSpec("VEH_ARM_L", 0.2, float, "arm length L of Eq. 2 (m)", 0.01, 10.0),
+    ParamSpec("VEH_CM", 0.033, float, "yaw moment coefficient Cm of Eq. 2 (m)", 1e-4, 1.0),
+    ParamSpec("VEH_KM", 120.0, float, "rotor gain Km of Eq. 3 (N)", 0.01, 10000.0),
+    ParamSpec("VEH_UC_MAX", 0.05, float, "PWM command saturation uc_max", 1e-4, 10.0),
+]
+
+SPECS = {s.name: s for s in _SPECS}
+
+
+def vehicle_defaults(v: VehicleParams) -> dict:
+    return {"VEH_MASS": v.m_kg, "VEH_ARM_L": v.L_m, "VEH_CM": v.Cm_m, "VEH_KM": v.Km_N,
+            "VEH_UC_MAX": v.uc_max}
+
+
+class ParamError(ValueError):
+    pass
+
+
+class Params:
+    """Name -> value, validated against the table. `version` counts changes so that
+    modules can cache derived values and refresh them after a set."""
+
+    def __init__(self, overrides: dict | None = None, vehicle: VehicleParams | None = None):
+        self._v = {s.name: s.kind(s.default) for s in _SPECS}
+        for k, val in vehicle_defaults(vehicle or load_vehicle()).items():
+            self._v[k] = float(val)
+        self.version = 0
+        for k, val in (overrides or {}).items():
+            self.set(k, val)
+
+    @staticmethod
+    def names():
+        return [s.name for s in _SPECS]
+
+    def __getitem__(self, name: str):
+        return self._v[name]
+
+    def get(self, name: str, default=None):
+        return self._v.get(name, default)
+
+    def items(self):
+        return [(n, self._v[n]) for n in self.names()]
+
+    def set(self, name: str, value) -> float:
+        spec = SPECS.get(name)
+        if spec is None:
+            raise ParamError(f"unknown parameter {name!r}")
+        try:
+            f = float(value)
+        except (TypeError, ValueError):
+            raise ParamError(f"parameter {name}: {value!r} is not a number") from None
+        if not math.isfinite(f) or not spec.lo <= f <= spec.hi:
+            raise ParamError(f"parameter {name}: {value!r} outside [{spec.lo}, {spec.hi}]")
+        self._v[name] = int(round(f)) if spec.kind is int else f
+        self.version += 1
+        return self._v[name]
+
+    @classmethod
+    def from_yaml(cls, path: str | Path, vehicle: VehicleParams | None = None) -> "Params":
+        data = yaml.safe_load(Path(path).read_text()) or {}
+        if not isinstance(data, dict):
+            raise ParamError(f"{path}: expected a mapping NAME: value")
+        return cls(data, vehicle)
+
+    def to_dict(self) -> dict:
+        return dict(self.items())

@@ -1,0 +1,197 @@
+"""Each equation of the paper pinned with numbers (Eq. 1-8, 13, 16-17)."""
+import math
+import random
+
+import numpy as np
+import pytest
+
+from autopilot.control import KD_TABLE, KP_TABLE, Controller, fuzzy_gains
+from autopilot.ekf import CrossTrackEKF
+from autopilot.frames import GeoOrigin, enu_to_ned, ned_to_enu, wrap_pi, yaw_enu_to_ned, yaw_ned_to_enu
+from autopilot.guidance import Leg, cross_track, paper_heading, predict_xtrack, saturation
+from autopilot.measurement import Measurement
+from autopilot.params import Params
+from autopilot.pathfollow import PathFollower
+from uqh_sitl.plant import Plant
+from uqh_sitl.vehicle import load_vehicle, mix, unmix
+
+V = load_vehicle()
+
+
+def test_vehicle_file_has_the_qball_values():
+    assert (V.m_kg, V.Km_N, V.wm_radps, V.uc_max) == (1.4, 120.0, 15.0, 0.05)
+    assert V.hover_uc == pytest.approx(1.4 * 9.81 / 480)
+
+
+def test_hover_equilibrium_thrust_equals_weight():
+    p = Plant(V, x=0, y=0, z=50)
+    p.s[12:16] = V.Km_N * V.hover_uc          # rotors at their steady state
+    h = V.hover_uc / V.uc_max
+    p.step([h] * 4, 2.0)
+    assert sum(p.s[12:16]) == pytest.approx(V.m_kg * V.g_mps2, rel=1e-9)
+    assert p.s[2] == pytest.approx(50.0, abs=1e-9)
+    assert abs(p.s[5]) < 1e-9
+
+
+def test_free_fall_without_thrust_is_g():
+    p = Plant(V, z=100)
+    p.step([0, 0, 0, 0], 1.0)
+    # z'' = -g - K3 z'/m: drag is tiny, so close to 0.5 g t^2
+    assert 100 - p.s[2] == pytest.approx(0.5 * 9.81, rel=5e-3)
+
+
+def test_ground_stops_the_fall():
+    p = Plant(V, z=0.5)
+    p.step([0, 0, 0, 0], 2.0)
+    assert p.s[2] == 0.0 and p.s[5] == 0.0
+
+
+def test_mixer_inverse_is_identity():
+    rng = random.Random(1)
+    for _ in range(100):
+        u = [rng.uniform(-5, 20), rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)]
+        back = mix(*unmix(*u, V.L_m, V.Cm_m), V.L_m, V.Cm_m)
+        assert back == pytest.approx(u, abs=1e-12)
+        r = [rng.uniform(0, 6) for _ in range(4)]
+        assert unmix(*mix(*r, V.L_m, V.Cm_m), V.L_m, V.Cm_m) == pytest.approx(r, abs=1e-12)
+
+
+def test_eq2_signs_match_eq1():
+    """u1 > u2 gives u_theta > 0, which pitches up theta, which accelerates along the heading."""
+    p = Plant(V, z=50)
+    p.s[12:16] = V.Km_N * V.hover_uc
+    h = V.hover_uc / V.uc_max
+    p.step([h * 1.02, h * 0.98, h, h], 0.3)
+    assert p.s[7] > 0 and p.s[3] > 0          # theta > 0 -> +x (heading East)
+    p = Plant(V, z=50)
+    p.s[12:16] = V.Km_N * V.hover_uc
+    p.step([h, h, h * 1.02, h * 0.98], 0.3)
+    assert p.s[6] > 0 and p.s[4] < 0          # phi > 0 -> to the right of East: -y
+
+
+def test_rotor_lag_time_constant_is_one_over_wm():
+    p = Plant(V, z=100)
+    tau = 1.0 / V.wm_radps
+    n = round(tau / p.dt)
+    p.step([1, 1, 1, 1], n * p.dt)
+    expected = V.Km_N * V.uc_max * (1 - math.exp(-V.wm_radps * n * p.dt))
+    assert p.s[12] == pytest.approx(expected, rel=1e-6)
+    assert p.s[12] / (V.Km_N * V.uc_max) == pytest.approx(1 - math.exp(-1), abs=0.01)
+
+
+def test_pwm_commands_saturate():
+    p = Plant(V, z=100)
+    p.step([5, -3, 1, 0], 2.0)
+    assert p.s[12] == pytest.approx(V.Km_N * V.uc_max, rel=1e-4)
+    assert p.s[13] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_eq4_cross_track_sign_right_of_travel_positive():
+    assert cross_track(5, -1, 0, 0, 10, 0) == pytest.approx(1.0)   # travelling East, south is right
+    assert cross_track(5, 1, 0, 0, 10, 0) == pytest.approx(-1.0)
+    # the paper's start (5, 20) is 14.6 m left of (0,0)->(250,150)
+    assert cross_track(5, 20, 0, 0, 250, 150) == pytest.approx(-14.58, abs=0.01)
+    rng = random.Random(2)
+    for _ in range(50):
+        a = (rng.uniform(-50, 50), rng.uniform(-50, 50))
+        b = (rng.uniform(-50, 50), rng.uniform(-50, 50))
+        x, y = rng.uniform(-99, 99), rng.uniform(-99, 99)
+        assert Leg(a, b).xtrack(x, y) == pytest.approx(cross_track(x, y, *a, *b), abs=1e-9)
+
+
+def test_eq5_prediction():
+    assert predict_xtrack(2.0, 10.0, 0.1, 1.0) == pytest.approx(2.0 + 10 * math.sin(0.1))
+    assert predict_xtrack(-3.0, 8.0, -0.2, 0.5) == pytest.approx(-3.0 + 4 * math.sin(-0.2))
+
+
+def test_eq7_saturation_odd_bounded_zero_at_zero():
+    T1, T2, T3 = math.pi / 3, 0.4, 5.0
+    assert saturation(0.0, T1, T2, T3) == 0.0
+    for e in np.linspace(0.01, 500, 400):
+        f = saturation(e, T1, T2, T3)
+        assert saturation(-e, T1, T2, T3) == -f
+        assert 0 < f <= T1
+    assert saturation(5.0, T1, T2, T3) == pytest.approx(T1 / 2)      # |eps| = T3: half of T1
+    assert saturation(1e4, T1, T2, T3) == pytest.approx(T1)
+    assert saturation(1e-9, T1, T2, T3) == pytest.approx(T1 / (1 + math.exp(T2 * T3)))
+
+
+def test_eq8_turns_towards_the_path():
+    # right of a path heading East (eps > 0): turn left, i.e. psi_d > psi_p
+    assert paper_heading(0.0, 3.0, 1.0, math.pi / 3, 0.4, 5.0) > 0
+    assert paper_heading(0.0, -3.0, 1.0, math.pi / 3, 0.4, 5.0) < 0
+    assert paper_heading(0.3, 0.0, 1.0, math.pi / 3, 0.4, 5.0) == pytest.approx(0.3)
+
+
+def test_fuzzy_rule_tables_at_the_set_centres():
+    centres = [-1, -2 / 3, -1 / 3, 0, 1 / 3, 2 / 3, 1]
+    for i, e in enumerate(centres):
+        for j, de in enumerate(centres):
+            kp, kd = fuzzy_gains(e, de)
+            assert kp == pytest.approx(KP_TABLE[i][j])
+            assert kd == pytest.approx(KD_TABLE[i][j])
+    assert fuzzy_gains(5.0, -9.0) == fuzzy_gains(1.0, -1.0)          # clamped to the universe
+    kp, kd = fuzzy_gains(1 / 6, 0.0)     # halfway between e ZO and PS at de ZO: K'p B/B, K'd B/S
+    assert (kp, kd) == (pytest.approx(1.0), pytest.approx(0.5))
+    kp, _ = fuzzy_gains(0.0, 1 / 6)      # between ZO/ZO (B) and ZO/PS (S)
+    assert kp == pytest.approx(0.5)
+
+
+def test_eq16_gain_ranges():
+    c = Controller(Params())
+    for e, r in [(0.0, 0.0), (0.3, 0.0), (0.1, 2.0), (-0.2, -0.5)]:
+        c.yaw.torque(e, r)
+        assert 0.64 <= c.yaw.kp <= 1.44 and 0.22 <= c.yaw.kd <= 0.48
+
+
+def test_mixer_gives_thrust_and_tilt_priority_over_yaw():
+    c = Controller(Params())
+    w = V.m_kg * 9.81
+    pwm = c.mix(w, 0.0, 0.0, 10.0)                      # absurd yaw demand
+    assert all(0.0 <= u <= 1.0 for u in pwm)
+    u = [x * V.Km_N * V.uc_max for x in pwm]
+    uz, uth, uph, ups = mix(*u, V.L_m, V.Cm_m)
+    assert uz == pytest.approx(w) and uth == pytest.approx(0) and uph == pytest.approx(0)
+    assert ups > 0
+
+
+def test_ekf_converges_on_a_straight_run():
+    rng = random.Random(3)
+    ekf = CrossTrackEKF(0.05, 0.02, 0.3)
+    U, d = 10.0, 0.2
+    ekf.update(8.0, 0.0)    # a poor first measurement
+    for _ in range(300):
+        ekf.update(U * math.cos(d) + rng.gauss(0, 0.3), U * math.sin(d) + rng.gauss(0, 0.3))
+    assert ekf.Uf == pytest.approx(U, abs=0.15)
+    assert ekf.dpsi == pytest.approx(d, abs=0.02)
+
+
+def test_ekf_prediction_equals_eq5_on_noise_free_input():
+    p = Params()
+    f = PathFollower(p)
+    f.start([(0, 0), (1000, 0)], 0, 5)
+    U, chi = 10.0, -0.15        # course 0.15 rad right of the path: dpsi = +0.15
+    x, y = 0.0, 5.0
+    for k in range(100):
+        m = Measurement(k * 0.02, x, y, 10, U * math.cos(chi), U * math.sin(chi), 0, 0, 0, chi)
+        f.update(m, m.t)
+        x += U * math.cos(chi) * 0.02
+        y += U * math.sin(chi) * 0.02
+    eps = f.legs[0].xtrack(m.x, m.y)
+    assert f.ekf.Uf == pytest.approx(U, abs=1e-6)
+    assert f.ekf.dpsi == pytest.approx(0.15, abs=1e-6)
+    assert f.eps_hat == pytest.approx(eps + U * p["GD_TS"] * math.sin(0.15), abs=1e-5)
+
+
+def test_frames_round_trip_and_projection():
+    assert ned_to_enu(*enu_to_ned(1.0, 2.0, 3.0)) == (1.0, 2.0, 3.0)
+    assert enu_to_ned(1.0, 2.0, 3.0) == (2.0, 1.0, -3.0)
+    assert yaw_enu_to_ned(0.0) == pytest.approx(math.pi / 2)        # East
+    assert yaw_enu_to_ned(math.pi / 2) == pytest.approx(0.0)        # North
+    for a in np.linspace(-3, 3, 13):
+        assert yaw_ned_to_enu(yaw_enu_to_ned(a)) == pytest.approx(wrap_pi(a))
+    o = GeoOrigin(48.6656, 6.1557)
+    lat, lon = o.to_latlon(0.0, 1000.0)
+    assert lat - 48.6656 == pytest.approx(1000 / 6371000 * 180 / math.pi, rel=1e-6)
+    for e, n in [(250, 150), (-3000, 1234.5), (0.01, -0.02)]:
+        assert o.to_enu(*o.to_latlon(e, n)) == pytest.approx((e, n), abs=1e-6)

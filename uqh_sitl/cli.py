@@ -1,0 +1,89 @@
+"""`uqh-sitl`: the simulator process, and `uqh-sitl run SCENARIO` (one process, full speed)."""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+EXIT_OK, EXIT_BAD_INPUT, EXIT_NOT_REACHED = 0, 2, 3
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """Bad flags end with one line naming the problem and exit code 2."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def fail(msg: str) -> int:
+    print(f"uqh-sitl: error: {msg}", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def _parse_params(pairs):
+    out = {}
+    for kv in pairs or []:
+        if "=" not in kv:
+            raise ValueError(f"--param {kv!r}: expected NAME=VALUE")
+        k, v = kv.split("=", 1)
+        out[k.strip().upper()] = v.strip()
+    return out
+
+
+def cmd_run(args) -> int:
+    from autopilot.params import LAW_NAMES, ParamError, Params
+    from .report import write_report
+    from .run import run_scenario
+    from .scenario import ScenarioError, load_scenario
+
+    t_start = time.perf_counter()
+    try:
+        scn = load_scenario(args.scenario)
+        overrides = _parse_params(args.param)
+        if args.law:
+            overrides["GD_LAW"] = {v: k for k, v in LAW_NAMES.items()}[args.law]
+        params = Params.from_yaml(args.params) if args.params else Params()
+        for k, v in overrides.items():
+            params.set(k, v)
+    except (ScenarioError, ParamError, ValueError, OSError) as e:
+        return fail(str(e))
+    res = run_scenario(scn, seed=args.seed, params=params)
+    summary = write_report(res, args.out, plots=not args.no_plots)
+    total = time.perf_counter() - t_start
+    rtf = res.sim_time_s / res.wall_time_s if res.wall_time_s > 0 else float("inf")
+    print(f"{scn.name}: {summary['outcome']} | flight {summary['flight_time_s']} s | "
+          f"clearance {summary['min_clearance_m']} m | xtrack rms {summary['xtrack_rms_m']} m | "
+          f"sim {res.sim_time_s:.1f} s in {res.wall_time_s:.2f} s ({rtf:.0f}x real time; "
+          f"whole command {total:.1f} s) -> {args.out}")
+    return EXIT_OK if summary["outcome"] == "goal_reached" else EXIT_NOT_REACHED
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = OneLineParser(prog="uqh-sitl", description="uqh quadrotor simulator")
+    sub = ap.add_subparsers(dest="command", parser_class=OneLineParser)
+    r = sub.add_parser("run", help="simulate a scenario in one process at full speed and write the report folder")
+    r.add_argument("scenario", help="scenario YAML file, or a bundled name (paper-1, paper-2, ...)")
+    r.add_argument("--out", default="report", help="report folder (default: ./report)")
+    r.add_argument("--seed", type=int, default=0, help="noise and gust seed (default 0)")
+    r.add_argument("--law", choices=["paper", "proportional", "l1"], help="guidance law (parameter GD_LAW)")
+    r.add_argument("--params", help="autopilot parameter YAML (NAME: value)")
+    r.add_argument("--param", action="append", metavar="NAME=VALUE", help="set one parameter (repeatable)")
+    r.add_argument("--no-plots", action="store_true", help="skip path.png and xtrack.png")
+    r.set_defaults(func=cmd_run)
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    if args.command is None:
+        from .process import main as sim_main
+        return sim_main(argv)
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,156 @@
+"""The paper's nonlinear quadrotor (Eq. 1-3), integrated with fixed-step RK4.
+
+State vector (ENU earth frame, the paper's conventions; angles in rad):
+    0-2  x_east, y_north, z_up            [m]
+    3-5  vx, vy, vz                       [m/s]
+    6-8  phi (roll), theta (pitch), psi (yaw, CCW from East)
+    9-11 phi', theta', psi'               [rad/s]
+    12-15 rotor thrusts u1..u4            [N]
+
+The kernel is plain scalar code compiled by numba when available (the benchmark in
+bench/rtf.py shows the pure-Python RK4 alone eats the 100x real-time budget); set
+UQH_NO_NUMBA=1 to run the identical code interpreted.
+"""
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from .vehicle import VehicleParams
+
+NX = 16
+
+try:  # pragma: no cover - exercised by whichever branch the machine has
+    if os.environ.get("UQH_NO_NUMBA"):
+        raise ImportError
+    from numba import njit
+
+    _jit = njit(cache=True, fastmath=False)
+except ImportError:  # pragma: no cover
+    def _jit(f):
+        return f
+
+
+@_jit
+def _deriv(s, uc, p, wx, wy, wz, out):
+    # p = [m, g, L, Ix, Iy, Iz, K1..K6, Cm, Km, wm]
+    m = p[0]
+    phi = s[6]
+    th = s[7]
+    psi = s[8]
+    u1 = s[12]
+    u2 = s[13]
+    u3 = s[14]
+    u4 = s[15]
+    uz = u1 + u2 + u3 + u4                 # Eq. 2
+    uth = p[2] * (u1 - u2)
+    uph = p[2] * (u3 - u4)
+    ups = p[12] * (u1 + u2 - u3 - u4)
+    sps = math.sin(psi)
+    cps = math.cos(psi)
+    sph = math.sin(phi)
+    cph = math.cos(phi)
+    sth = math.sin(th)
+    cth = math.cos(th)
+    out[0] = s[3]
+    out[1] = s[4]
+    out[2] = s[5]
+    # Eq. 1; drag acts on the velocity relative to the air
+    out[3] = ((sps * sph + cps * sth * cph) * uz - p[6] * (s[3] - wx)) / m
+    out[4] = ((sps * sth * cph - cps * sph) * uz - p[7] * (s[4] - wy)) / m
+    out[5] = ((cth * cph) * uz - p[8] * (s[5] - wz)) / m - p[1]
+    out[6] = s[9]
+    out[7] = s[10]
+    out[8] = s[11]
+    out[9] = (uph - p[9] * s[9]) / p[3]
+    out[10] = (uth - p[10] * s[10]) / p[4]
+    out[11] = (ups - p[11] * s[11]) / p[5]
+    # Eq. 3: u_i' = wm (Km uc_i - u_i)
+    km = p[13]
+    wm = p[14]
+    out[12] = wm * (km * uc[0] - u1)
+    out[13] = wm * (km * uc[1] - u2)
+    out[14] = wm * (km * uc[2] - u3)
+    out[15] = wm * (km * uc[3] - u4)
+
+
+@_jit
+def rk4_steps(s, uc, p, wx, wy, wz, dt, n, work):
+    """n RK4 steps of dt with commands uc held (zero-order hold), in place on s.
+    work: (5, NX) scratch. Returns True if the ground was touched."""
+    k1 = work[0]
+    k2 = work[1]
+    k3 = work[2]
+    k4 = work[3]
+    tmp = work[4]
+    nx = s.shape[0]
+    ground = False
+    for _ in range(n):
+        _deriv(s, uc, p, wx, wy, wz, k1)
+        for i in range(nx):
+            tmp[i] = s[i] + 0.5 * dt * k1[i]
+        _deriv(tmp, uc, p, wx, wy, wz, k2)
+        for i in range(nx):
+            tmp[i] = s[i] + 0.5 * dt * k2[i]
+        _deriv(tmp, uc, p, wx, wy, wz, k3)
+        for i in range(nx):
+            tmp[i] = s[i] + dt * k3[i]
+        _deriv(tmp, uc, p, wx, wy, wz, k4)
+        for i in range(nx):
+            s[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        if s[2] <= 0.0:
+            # The ground: no falling through z = 0; friction stops sliding and the
+            # skids hold the airframe level while resting on it.
+            s[2] = 0.0
+            if s[5] < 0.0:
+                s[5] = 0.0
+            s[3] = 0.0
+            s[4] = 0.0
+            s[6] = 0.0
+            s[7] = 0.0
+            s[9] = 0.0
+            s[10] = 0.0
+            ground = True
+    return ground
+
+
+class Plant:
+    """Sans-IO plant: `step(uc_norm, t_end_s)` integrates to t_end with the commands held.
+
+    uc_norm are the four PWM commands as 0..1 of uc_max (HIL_ACTUATOR_CONTROLS scale).
+    """
+
+    def __init__(self, vehicle: VehicleParams, physics_hz: float = 1000.0,
+                 x: float = 0.0, y: float = 0.0, z: float = 0.0, psi: float = 0.0):
+        self.v = vehicle
+        self.dt = 1.0 / physics_hz
+        self.s = np.zeros(NX)
+        self.s[0], self.s[1], self.s[2], self.s[8] = x, y, z, psi
+        self.t = 0.0
+        self._p = np.array([vehicle.m_kg, vehicle.g_mps2, vehicle.L_m, vehicle.Ix_kgm2,
+                            vehicle.Iy_kgm2, vehicle.Iz_kgm2, vehicle.K1, vehicle.K2,
+                            vehicle.K3, vehicle.K4, vehicle.K5, vehicle.K6, vehicle.Cm_m,
+                            vehicle.Km_N, vehicle.wm_radps])
+        self._uc = np.zeros(4)
+        self._work = np.zeros((5, NX))
+        self._steps = 0
+
+    def set_state(self, state) -> None:
+        self.s[:] = state
+
+    def step(self, uc_norm, t_end_s: float, wind_enu=(0.0, 0.0, 0.0)) -> None:
+        ucmax = self.v.uc_max
+        for i in range(4):
+            c = uc_norm[i]
+            # Commands saturate to [0, uc_max] (Eq. 3 input)
+            self._uc[i] = (0.0 if c < 0.0 else (1.0 if c > 1.0 else c)) * ucmax
+        # Whole physics steps only, counted from 0 so no step is skipped or repeated.
+        target = int(round(t_end_s / self.dt))
+        n = target - self._steps
+        if n > 0:
+            rk4_steps(self.s, self._uc, self._p, wind_enu[0], wind_enu[1], wind_enu[2],
+                      self.dt, n, self._work)
+            self._steps = target
+        self.t = self._steps * self.dt

@@ -1,0 +1,131 @@
+"""Plant and flight stack in one process, no sockets, full speed (`uqh-sitl run`).
+
+The loop is the lockstep of DESIGN.md section 3 without the transport: the flight
+stack answers sensor step k, the plant integrates that answer over one exchange
+period, and so on, so the result is the same as over UDP for the same seed.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+from autopilot.flight import AUTO, MODE_NAMES, FlightStack
+from autopilot.mission import scenario_mission
+from autopilot.params import Params
+
+from .plant import Plant
+from .scenario import Scenario
+from .sensors import Sensors, Wind
+from .vehicle import VehicleParams, load_vehicle
+from .world import World
+
+@dataclass
+class RunResult:
+    scenario: Scenario
+    rows: list                      # trajectory rows (report.COLUMNS), at log_hz
+    xs: list                        # true position at every exchange step
+    ys: list
+    outcome: str = "timeout"
+    reached_goal: bool = False
+    collided: bool = False
+    sim_time_s: float = 0.0
+    wall_time_s: float = 0.0
+    takeoff_t: float | None = None
+    landed_t: float | None = None
+    move_t: float | None = None     # first horizontal motion (> 0.5 m/s)
+    goal_t: float | None = None     # first time within 5 m of the goal
+    events: list = field(default_factory=list)
+    pred: list = field(default_factory=list)   # (t, eps_hat_ekf, eps_hat_raw) on the mission leg
+    truth_eps: list = field(default_factory=list)  # (t, eps) true, at the guidance rate
+    params: Params | None = None
+    route_log: list = field(default_factory=list)
+
+
+def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
+                 vehicle: VehicleParams | None = None, physics_hz: float = 1000.0,
+                 exchange_hz: float = 250.0, log_hz: float = 50.0,
+                 stop_on_no_path: bool = True) -> RunResult:
+    vehicle = vehicle or load_vehicle()
+    params = params or Params(vehicle=vehicle)
+    if scn.speed:
+        params.set("WPNAV_SPEED", scn.speed)
+    plant = Plant(vehicle, physics_hz, x=scn.start[0], y=scn.start[1], z=0.0,
+                  psi=math.radians(scn.start_heading_deg))
+    sensors = Sensors(scn.noise, seed)
+    wind = Wind(scn.wind_mean, scn.gust_std, scn.gust_tau, seed)
+    world = World(scn.obstacles, body_radius_m=vehicle.L_m)
+    fs = FlightStack(params, obstacles=scn.obstacles,
+                     mission=scenario_mission(scn.path, scn.altitude, scn.speed))
+    res = RunResult(scn, [], [], [], params=params)
+    dt = 1.0 / exchange_hz
+    n_max = int(round(scn.duration * exchange_hz))
+    log_every = max(1, int(round(exchange_hz / log_hz)))
+    goal = scn.goal
+    last_seq = len(fs.mission) - 2          # the final NAV_WAYPOINT
+    s = plant.s
+    m = sensors.measure(s, 0.0)
+    fs.step(m)
+    fs.set_mode(AUTO)
+    fs.arm()
+    xs, ys, rows = res.xs, res.ys, res.rows
+    follower = fs.follower
+    guid_seen = None
+    Ts = params["GD_TS"]
+    wall0 = time.perf_counter()
+    k = 0
+    for k in range(n_max):
+        t = k * dt
+        pwm = fs.step(m)
+        # events
+        if fs.events:
+            for ev in fs.events:
+                if ev[0] == "reached" and ev[1] == last_seq:
+                    res.reached_goal = True
+                if ev[0] == "text":
+                    res.events.append((round(t, 3), ev[2]))
+            fs.events.clear()
+        plant.step(pwm, t + dt, wind.step(dt))
+        x, y = s[0], s[1]
+        xs.append(x)
+        ys.append(y)
+        if res.takeoff_t is None and s[2] > 0.1:
+            res.takeoff_t = t + dt
+        if res.move_t is None and s[3] * s[3] + s[4] * s[4] > 0.25:
+            res.move_t = t + dt
+        if res.goal_t is None and math.hypot(x - goal[0], y - goal[1]) < 5.0:
+            res.goal_t = t + dt
+        if world.collided(x, y):
+            res.collided = True
+            res.outcome = "collision"
+            k += 1
+            break
+        # the guidance quantities of this step, against the mission leg
+        if follower.legs and guid_seen != follower.n_updates:
+            guid_seen = follower.n_updates
+            leg = follower.legs[follower.k]
+            res.truth_eps.append((t, leg.xtrack(s[0], s[1]), follower.k))
+            res.pred.append((t, follower.eps_hat_path, follower.eps_hat_raw_path, follower.k))
+        if k % log_every == 0:
+            leg = follower.legs[follower.k] if follower.legs else None
+            eps_true = leg.xtrack(x, y) if leg else 0.0
+            mode = MODE_NAMES.get(fs.mode, str(fs.mode))
+            if fs.avoiding:
+                mode += ":avoid"
+            rows.append((round(t + dt, 4), x, y, s[2], s[3], s[4], s[5], s[6], s[7], s[8],
+                         eps_true, follower.eps_hat_path if leg else 0.0, mode, *pwm))
+        if fs.no_path and stop_on_no_path:
+            res.outcome = "no_path"
+            k += 1
+            break
+        if fs.landed and not fs.armed and res.takeoff_t is not None:
+            res.landed_t = t + dt
+            res.outcome = "goal_reached" if res.reached_goal else "timeout"
+            k += 1
+            break
+        m = sensors.measure(s, t + dt)
+    else:
+        k = n_max
+    res.wall_time_s = time.perf_counter() - wall0
+    res.sim_time_s = k * dt
+    return res

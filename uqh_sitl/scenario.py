@@ -1,0 +1,164 @@
+"""Scenario files (DESIGN.md section 6): YAML, ENU metres from home.
+
+`load_scenario` returns a validated Scenario or raises ScenarioError whose message
+names the key and the reason (the CLIs print it as one line and exit 2).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import yaml
+
+from autopilot.geometry import Circle, Polygon, is_simple_polygon
+
+DEFAULT_HOME = (48.6656, 6.1557, 200.0)
+
+
+class ScenarioError(ValueError):
+    pass
+
+
+@dataclass
+class Scenario:
+    name: str
+    start: tuple
+    path: list
+    altitude: float = 10.0
+    speed: float = 10.0
+    start_heading_deg: float = 0.0
+    home: tuple = DEFAULT_HOME
+    obstacles: list = field(default_factory=list)
+    wind_mean: tuple = (0.0, 0.0)
+    gust_std: float = 0.0
+    gust_tau: float = 2.0
+    noise: dict = field(default_factory=dict)
+    duration: float = 80.0
+    source: str = ""
+
+    @property
+    def goal(self):
+        return self.path[-1]
+
+
+_KEYS = {"name", "home", "start", "start_heading_deg", "altitude", "speed", "path",
+         "obstacles", "wind", "noise", "duration"}
+_REQUIRED = {"start", "path"}
+_NOISE_KEYS = {"position", "velocity", "heading_deg", "attitude_deg", "rate_dps"}
+
+
+def _num(v, key, lo=-math.inf, hi=math.inf, lo_open=False):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ScenarioError(f"{key}: expected a number, got {v!r}")
+    if v < lo or v > hi or (lo_open and v == lo):
+        raise ScenarioError(f"{key}: {v} is out of range")
+    return float(v)
+
+
+def _point(v, key):
+    if not isinstance(v, (list, tuple)) or len(v) != 2:
+        raise ScenarioError(f"{key}: expected [x, y] in metres, got {v!r}")
+    return (_num(v[0], f"{key}[0]"), _num(v[1], f"{key}[1]"))
+
+
+def _mapping(v, key, allowed):
+    if not isinstance(v, dict):
+        raise ScenarioError(f"{key}: expected a mapping, got {v!r}")
+    extra = set(v) - allowed
+    if extra:
+        raise ScenarioError(f"{key}: unknown key {sorted(extra)[0]!r}")
+    return v
+
+
+def parse_scenario(data, name: str = "scenario", source: str = "") -> Scenario:
+    if not isinstance(data, dict):
+        raise ScenarioError("scenario: expected a mapping of keys at the top level")
+    unknown = set(data) - _KEYS
+    if unknown:
+        raise ScenarioError(f"unknown key {sorted(unknown)[0]!r}")
+    missing = _REQUIRED - set(data)
+    if missing:
+        raise ScenarioError(f"missing required key {sorted(missing)[0]!r}")
+    s = Scenario(name=str(data.get("name", name)), start=_point(data["start"], "start"),
+                 path=[], source=source)
+    if "home" in data:
+        h = _mapping(data["home"], "home", {"lat", "lon", "alt"})
+        s.home = (_num(h.get("lat", DEFAULT_HOME[0]), "home.lat", -90, 90),
+                  _num(h.get("lon", DEFAULT_HOME[1]), "home.lon", -180, 180),
+                  _num(h.get("alt", DEFAULT_HOME[2]), "home.alt"))
+    if "altitude" in data:
+        s.altitude = _num(data["altitude"], "altitude", 0.5, 500)
+    if "speed" in data:
+        s.speed = _num(data["speed"], "speed", 0.0, 20, lo_open=True)
+    if "start_heading_deg" in data:
+        s.start_heading_deg = _num(data["start_heading_deg"], "start_heading_deg")
+    if "duration" in data:
+        s.duration = _num(data["duration"], "duration", 0.0, 36000, lo_open=True)
+    path = data["path"]
+    if not isinstance(path, list) or len(path) < 1:
+        raise ScenarioError("path: expected a list of [x, y] waypoints")
+    s.path = [_point(p, f"path[{i}]") for i, p in enumerate(path)]
+    for i, o in enumerate(data.get("obstacles") or []):
+        key = f"obstacles[{i}]"
+        if not isinstance(o, dict) or len(o) != 1:
+            raise ScenarioError(f"{key}: expected 'polygon: [[x, y], ...]' or 'circle: {{center, radius}}'")
+        (kind, val), = o.items()
+        if kind == "polygon":
+            if not isinstance(val, list) or len(val) < 3:
+                raise ScenarioError(f"{key}.polygon: needs at least 3 vertices")
+            verts = tuple(_point(v, f"{key}.polygon[{j}]") for j, v in enumerate(val))
+            if not is_simple_polygon(verts):
+                raise ScenarioError(f"{key}.polygon: self-intersecting or degenerate")
+            s.obstacles.append(Polygon(verts))
+        elif kind == "circle":
+            c = _mapping(val, f"{key}.circle", {"center", "radius"})
+            if "center" not in c or "radius" not in c:
+                raise ScenarioError(f"{key}.circle: needs center and radius")
+            s.obstacles.append(Circle(_point(c["center"], f"{key}.circle.center"),
+                                      _num(c["radius"], f"{key}.circle.radius", 0.0, lo_open=True)))
+        else:
+            raise ScenarioError(f"{key}: unknown obstacle type {kind!r}")
+    if "wind" in data:
+        w = _mapping(data["wind"], "wind", {"mean", "gust_std", "gust_tau"})
+        s.wind_mean = _point(w.get("mean", [0, 0]), "wind.mean")
+        s.gust_std = _num(w.get("gust_std", 0.0), "wind.gust_std", 0.0)
+        s.gust_tau = _num(w.get("gust_tau", 2.0), "wind.gust_tau", 0.0, lo_open=True)
+    if "noise" in data:
+        n = _mapping(data["noise"], "noise", _NOISE_KEYS)
+        s.noise = {k: _num(v, f"noise.{k}", 0.0) for k, v in n.items()}
+    for label, pt in [("start", s.start)] + [(f"path[{i}]", p) for i, p in enumerate(s.path)]:
+        for j, o in enumerate(s.obstacles):
+            if o.contains(*pt):
+                raise ScenarioError(f"{label}: {list(pt)} is inside obstacles[{j}]")
+    return s
+
+
+def bundled_scenario_path(name: str) -> Path:
+    return Path(str(resources.files("uqh_sitl").joinpath(f"scenarios/{name}.yaml")))
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load a scenario file; a bare name (e.g. 'paper-1') finds a bundled scenario."""
+    p = Path(path)
+    if not p.exists() and not p.suffix:
+        bp = bundled_scenario_path(str(path))
+        if bp.exists():
+            p = bp
+    try:
+        text = p.read_text()
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such file") from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"{path}: cannot read ({e.__class__.__name__})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise ScenarioError(f"{path}: not valid YAML{where}") from None
+    try:
+        return parse_scenario(data, name=p.stem, source=str(p))
+    except ScenarioError as e:
+        raise ScenarioError(f"{p.name}: {e}") from None

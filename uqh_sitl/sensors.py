@@ -1,0 +1,56 @@
+"""Sensors (seeded noise on the plant's truth) and wind (mean + Gauss-Markov gusts)."""
+from __future__ import annotations
+
+import math
+import random
+
+from autopilot.measurement import Measurement
+
+
+class Sensors:
+    """White Gaussian noise per exchange step, 1-sigma per axis.
+
+    noise keys: position (m), velocity (m/s), heading_deg, attitude_deg (roll, pitch),
+    rate_dps (angular rates)."""
+
+    def __init__(self, noise: dict | None = None, seed: int = 0):
+        n = noise or {}
+        self.sp = float(n.get("position", 0.0))
+        self.sv = float(n.get("velocity", 0.0))
+        self.sh = math.radians(float(n.get("heading_deg", 0.0)))
+        self.sa = math.radians(float(n.get("attitude_deg", 0.0)))
+        self.sr = math.radians(float(n.get("rate_dps", 0.0)))
+        self.rng = random.Random(seed * 7919 + 1)
+        self.noisy = any((self.sp, self.sv, self.sh, self.sa, self.sr))
+
+    def measure(self, s, t: float) -> Measurement:
+        """s: plant state vector (see uqh_sitl.plant)."""
+        if not self.noisy:
+            return Measurement(t, s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8],
+                               s[9], s[10], s[11])
+        g = self.rng.gauss
+        sp, sv, sa, sr = self.sp, self.sv, self.sa, self.sr
+        return Measurement(t, s[0] + g(0, sp), s[1] + g(0, sp), s[2] + g(0, sp),
+                           s[3] + g(0, sv), s[4] + g(0, sv), s[5] + g(0, sv),
+                           s[6] + g(0, sa), s[7] + g(0, sa), s[8] + g(0, self.sh),
+                           s[9] + g(0, sr), s[10] + g(0, sr), s[11] + g(0, sr))
+
+
+class Wind:
+    """ENU wind (m/s): mean plus first-order Gauss-Markov gusts of std `gust_std` and
+    correlation time `tau_s`, advanced once per exchange step."""
+
+    def __init__(self, mean=(0.0, 0.0), gust_std: float = 0.0, tau_s: float = 2.0, seed: int = 0):
+        self.mean = (float(mean[0]), float(mean[1]))
+        self.std = gust_std
+        self.tau = tau_s
+        self.gx = self.gy = 0.0
+        self.rng = random.Random(seed * 104729 + 3)
+
+    def step(self, dt: float):
+        if self.std > 0.0:
+            a = math.exp(-dt / self.tau)
+            b = self.std * math.sqrt(1.0 - a * a)
+            self.gx = a * self.gx + b * self.rng.gauss(0, 1)
+            self.gy = a * self.gy + b * self.rng.gauss(0, 1)
+        return (self.mean[0] + self.gx, self.mean[1] + self.gy, 0.0)

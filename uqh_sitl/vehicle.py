@@ -1,0 +1,70 @@
+"""Vehicle parameters: one YAML file per vehicle (the paper's Eq. 1-3 symbols)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from importlib import resources
+from pathlib import Path
+
+import yaml
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    name: str
+    m_kg: float
+    g_mps2: float
+    L_m: float
+    Ix_kgm2: float
+    Iy_kgm2: float
+    Iz_kgm2: float
+    K1: float
+    K2: float
+    K3: float
+    K4: float
+    K5: float
+    K6: float
+    Cm_m: float
+    Km_N: float
+    wm_radps: float
+    uc_max: float
+
+    @property
+    def hover_uc(self) -> float:
+        """PWM command per rotor that holds hover: m g / (4 Km)."""
+        return self.m_kg * self.g_mps2 / (4.0 * self.Km_N)
+
+    @property
+    def thrust_max_N(self) -> float:
+        """Largest thrust of one rotor, Km * uc_max."""
+        return self.Km_N * self.uc_max
+
+
+DEFAULT_VEHICLE = "qball_x4"
+
+
+def load_vehicle(path: str | Path | None = None) -> VehicleParams:
+    """Read a vehicle YAML; None means the bundled Qball-X4."""
+    if path is None:
+        text = resources.files("uqh_sitl").joinpath(f"vehicles/{DEFAULT_VEHICLE}.yaml").read_text()
+    else:
+        text = Path(path).read_text()
+    data = yaml.safe_load(text)
+    names = {f.name for f in fields(VehicleParams)}
+    unknown = set(data) - names
+    missing = names - set(data)
+    if unknown or missing:
+        raise ValueError(f"vehicle file: unknown keys {sorted(unknown)}, missing keys {sorted(missing)}")
+    return VehicleParams(**{k: (v if k == "name" else float(v)) for k, v in data.items()})
+
+
+def mix(u1: float, u2: float, u3: float, u4: float, L: float, Cm: float):
+    """Eq. 2: rotor thrusts -> (uz, u_theta, u_phi, u_psi)."""
+    return (u1 + u2 + u3 + u4, L * (u1 - u2), L * (u3 - u4), Cm * (u1 + u2 - u3 - u4))
+
+
+def unmix(uz: float, u_theta: float, u_phi: float, u_psi: float, L: float, Cm: float):
+    """Inverse of Eq. 2 (det = 8 L^2 Cm): (uz, u_theta, u_phi, u_psi) -> rotor thrusts."""
+    a = 0.25 * uz
+    b = u_psi / (4.0 * Cm)
+    return (a + u_theta / (2.0 * L) + b, a - u_theta / (2.0 * L) + b,
+            a + u_phi / (2.0 * L) - b, a - u_phi / (2.0 * L) - b)

@@ -1,0 +1,66 @@
+"""World truth: the un-inflated obstacles, collisions and clearance."""
+from __future__ import annotations
+
+import numpy as np
+
+from autopilot.geometry import Circle
+
+
+class World:
+    def __init__(self, obstacles, body_radius_m: float = 0.2):
+        self.obstacles = list(obstacles)
+        self.body = body_radius_m
+        polys = [o for o in self.obstacles if not isinstance(o, Circle)]
+        circles = [o for o in self.obstacles if isinstance(o, Circle)]
+        self._polys = [np.asarray(p.vertices, dtype=float) for p in polys]
+        self._circ = np.array([[c.center[0], c.center[1], c.radius] for c in circles]).reshape(-1, 3)
+        edges = []
+        for v in self._polys:
+            edges.append(np.hstack([v, np.roll(v, -1, axis=0)]))
+        self._edges = np.vstack(edges) if edges else np.zeros((0, 4))
+        bb = [(v[:, 0].min(), v[:, 1].min(), v[:, 0].max(), v[:, 1].max()) for v in self._polys]
+        bb += [(x - r, y - r, x + r, y + r) for x, y, r in self._circ]
+        self._bbox = np.array(bb, dtype=float).reshape(-1, 4)
+        self._shapes = polys + circles
+
+    def collided(self, x: float, y: float) -> bool:
+        """Vehicle body (a disk of body_radius) touches an obstacle."""
+        if not len(self._bbox):
+            return False
+        b = self.body
+        bb = self._bbox
+        cand = np.nonzero((x > bb[:, 0] - b) & (x < bb[:, 2] + b) &
+                          (y > bb[:, 1] - b) & (y < bb[:, 3] + b))[0]
+        for k in cand.tolist():
+            if self._shapes[k].distance(x, y) < b:
+                return True
+        return False
+
+    def clearance(self, xs, ys) -> np.ndarray:
+        """Distance from each point to the nearest obstacle (0 inside), vectorised."""
+        xs = np.asarray(xs, dtype=float)
+        ys = np.asarray(ys, dtype=float)
+        out = np.full(xs.shape, np.inf)
+        for i0 in range(0, len(xs), 4096):
+            x = xs[i0:i0 + 4096, None]
+            y = ys[i0:i0 + 4096, None]
+            d = np.full(x.shape[0], np.inf)
+            if len(self._edges):
+                ax, ay, bx, by = (self._edges[:, i][None] for i in range(4))
+                dx, dy = bx - ax, by - ay
+                L2 = np.where(dx * dx + dy * dy == 0, 1.0, dx * dx + dy * dy)
+                t = np.clip(((x - ax) * dx + (y - ay) * dy) / L2, 0.0, 1.0)
+                d = np.minimum(d, np.hypot(x - ax - t * dx, y - ay - t * dy).min(axis=1))
+                for v in self._polys:
+                    inside = np.zeros(x.shape[0], dtype=bool)
+                    x1, y1 = v[:, 0][None], v[:, 1][None]
+                    x2, y2 = np.roll(v[:, 0], -1)[None], np.roll(v[:, 1], -1)[None]
+                    with np.errstate(divide="ignore", invalid="ignore"):
+                        cross = ((y1 > y) != (y2 > y)) & (x < x1 + (y - y1) * (x2 - x1) / (y2 - y1))
+                    inside = cross.sum(axis=1) % 2 == 1
+                    d[inside] = 0.0
+            if len(self._circ):
+                cx, cy, r = (self._circ[:, i][None] for i in range(3))
+                d = np.minimum(d, np.maximum(np.hypot(x - cx, y - cy) - r, 0.0).min(axis=1))
+            out[i0:i0 + 4096] = d
+        return out
