@@ -75,14 +75,17 @@ class Avoider:
 
     def segments_blocked(self, A, B, clearance: float = 0.0, ignore_at=None) -> bool:
         """Any of the segments A[k]-B[k] comes within `clearance` of the inside of a
-        zone. ignore_at: a point whose containing zones are not tested (the vehicle may
-        leave a zone it drifted into)."""
+        zone. ignore_at: the segments' common start point; a zone it has drifted into
+        only blocks segments that go deeper into it (the vehicle may leave a zone)."""
         if not self.zones or len(A) == 0:
             return False
         ignore = None
         if ignore_at is not None:
             inz = self.inside(ignore_at)
             if inz:
+                D = np.asarray(B, dtype=float) - np.asarray(ignore_at, dtype=float)
+                if not self.cs.leaving(ignore_at, D, inz).all():
+                    return True
                 ignore = np.zeros((len(A), len(self.zones)), dtype=bool)
                 ignore[:, inz] = True
         return bool(self.cs.segments_blocked(A, B, tol=-clearance, ignore=ignore).any())

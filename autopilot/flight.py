@@ -180,7 +180,7 @@ class FlightStack:
         self.follower.start([(x, y)], m.x, m.y)
         self.phase = FOLLOW
         self._wp_seqs = []
-        self._after_follow = lambda: (self._enter_hold(x, y, alt), then())
+        self._after_follow = lambda: (self._enter_hold(*self.follower.end_point, alt), then())
         self._next_guid = -math.inf
 
     def _enter_descend(self):

@@ -266,6 +266,20 @@ class ConvexSet:
         out[ks[hit]] = True
         return out
 
+    def leaving(self, p, D, zones) -> np.ndarray:
+        """(K,) bool: from point p inside each of `zones`, direction D[k] does not go
+        deeper into any of them (it leaves through the nearest face, or runs along it).
+        The depth in a convex zone is concave along a line, so not increasing at p
+        means never deeper than at p."""
+        D = np.asarray(D, dtype=float).reshape(-1, 2)
+        ok = np.ones(len(D), dtype=bool)
+        for z in zones:
+            m = self.valid[z]
+            depth = self.d[z][m] - self.N[z][m] @ np.asarray(p, dtype=float)
+            near = self.N[z][m][depth <= depth.min() + 1e-6]
+            ok &= ((D @ near.T) >= -1e-9).any(axis=1)
+        return ok
+
     def first_blocking(self, a, b, tol: float = TOL):
         """Index of a polygon the segment a-b enters, or None."""
         A = np.asarray([a], dtype=float)

@@ -32,6 +32,7 @@ class PathFollower:
         self.mode = DONE
         self.route: list = []
         self.route_legs: list[Leg] = []
+        self.route_lead: list[float] = []
         self.rk = 0
         self.rejoin_k = 0
         self.track: Leg | None = None
@@ -56,6 +57,15 @@ class PathFollower:
         radii = list(radii) if radii is not None else [math.nan] * len(pts)
         if len(radii) < len(pts):
             radii = [math.nan] * (len(pts) - len(radii)) + radii
+        av = self.avoider
+        if av is not None and len(av) and self.p["AVD_ENABLE"]:
+            for i in range(1, len(pts)):
+                if av.inside(pts[i]):
+                    safe = self._nearest_safe(*pts[i])
+                    if safe is not None:
+                        self.events.append(("warn", f"waypoint {i} inside an obstacle zone: "
+                                                    "passing its nearest safe point"))
+                        pts[i] = safe
         self.legs = [Leg(pts[i], pts[i + 1]) for i in range(len(pts) - 1)]
         self.radii = radii[1:]
         # join the leg ahead: the nearest leg, the later one on ties
@@ -79,6 +89,11 @@ class PathFollower:
             self.mode = PATH
             self._set_track(self.legs[self.k])
         self._next_check = -math.inf
+
+    @property
+    def end_point(self):
+        """The last point of the path (a waypoint moved out of a zone if it was in one)."""
+        return (self.legs[-1].x1, self.legs[-1].y1)
 
     @property
     def active(self) -> bool:
@@ -156,7 +171,7 @@ class PathFollower:
     def _advance_route(self, x: float, y: float) -> None:
         while self.rk < len(self.route_legs):
             rl = self.route_legs[self.rk]
-            if rl.along(x, y) < rl.length:
+            if rl.along(x, y) < rl.length - self.route_lead[self.rk]:
                 break
             self.rk += 1
             if self.rk < len(self.route_legs):
@@ -277,12 +292,36 @@ class PathFollower:
                            if math.dist(route[i], route[i + 1]) > 1e-6]
         if not self.route_legs:
             return
+        self.route_lead = self._turn_leads(self.route_legs, self.legs[tk])
         self.rk = 0
         self.rejoin_k = tk
         self.mode = AVOID
         self._set_track(self.route_legs[0])
         where = "" if z is None else f" obstacle {z + 1} on the {'left' if side > 0 else 'right'}"
         self.events.append(("avoid", f"avoidance engaged:{where} ({len(route) - 2} vertices)"))
+
+    def _turn_leads(self, legs, after: Leg):
+        """Turn anticipation at route vertices: switch to the next leg d = R' tan(D/2)
+        before the vertex, the start of an arc of radius R' tangent to both legs. R' is
+        the turn radius at cruise speed, reduced so that the arc cuts at most AVD_CUT
+        into the corner (the obstacle is on the inside of every bend of a shortest
+        route, and a zone vertex is at least AVD_MARGIN from its obstacle)."""
+        p = self.p
+        a_turn = 0.8 * 9.81 * math.tan(math.radians(p["ANGLE_MAX"]))
+        R = p["WPNAV_SPEED"] ** 2 / a_turn
+        cut = p["AVD_CUT"]
+        leads = []
+        for i, leg in enumerate(legs):
+            nxt = legs[i + 1] if i + 1 < len(legs) else after
+            D = abs(wrap_pi(nxt.psi_p - leg.psi_p))
+            if D < 1e-3:
+                leads.append(0.0)
+                continue
+            sec = 1.0 / math.cos(min(D, 3.0) / 2.0)
+            Rp = min(R, cut / (sec - 1.0)) if sec > 1.0 else R
+            leads.append(min(Rp * math.tan(min(D, 3.0) / 2.0), 0.5 * leg.length,
+                             0.5 * nxt.length if i + 1 < len(legs) else math.inf))
+        return leads
 
     def _first_zone(self, P, T):
         av = self.avoider

@@ -88,6 +88,8 @@ class VisibilityGraph:
         idx, P = idx[ok], P[ok]
         ignore = None
         if ignore_polys:
+            out = self.cs.leaving(p, self.all_xy[idx] - P, ignore_polys)
+            idx, P = idx[out], P[out]
             ignore = np.zeros((len(idx), len(self.cs)), dtype=bool)
             ignore[:, list(ignore_polys)] = True
         blocked = self.cs.segments_blocked(P, self.all_xy[idx], ignore=ignore)
@@ -103,8 +105,8 @@ class VisibilityGraph:
     def shortest_path(self, start, goal, forbid=None):
         """Shortest collision-free polyline start -> goal as a list of (x, y), or None.
 
-        A start inside an inflated zone may leave it (edges from the start ignore the
-        zones containing it); the goal must be outside every zone. forbid: a segment
+        A start inside an inflated zone may leave it (edges from the start may cross the
+        zones containing it only outwards); the goal must be outside every zone. forbid: a segment
         ((x, y), (x, y)) the route must not cross (used to choose a side)."""
         start = (float(start[0]), float(start[1]))
         goal = (float(goal[0]), float(goal[1]))
@@ -120,7 +122,8 @@ class VisibilityGraph:
             def crosses(a, b):
                 return segments_cross(a, b, fa, fb)
         s_in = self.containing(start)
-        direct = self.cs.segments_blocked([start], [goal], ignore=self._mask(s_in, 1))[0]
+        direct = self.cs.segments_blocked([start], [goal], ignore=self._mask(s_in, 1))[0] or \
+            (s_in and not self.cs.leaving(start, [(goal[0] - start[0], goal[1] - start[1])], s_in)[0])
         if not direct and not crosses(start, goal):
             return [start, goal]
         s_nodes, s_w = self.visible_from(start, s_in)
