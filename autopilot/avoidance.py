@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from .frames import wrap_pi
-from .geometry import TOL, ConvexSet, inflate_obstacle, segments_cross
+from .geometry import TOL, ConvexSet, convex_hull, inflate_convex, inflate_obstacle, segments_cross
 from .visgraph import VisibilityGraph
 
 
@@ -49,11 +49,69 @@ def clip_segment(ax, ay, bx, by, poly_N, poly_d, valid, tol=TOL):
     return t0, t1
 
 
+def _closest_on(p, poly):
+    """Closest point to p on the boundary of a polygon, and its distance."""
+    best, bd = None, math.inf
+    n = len(poly)
+    for i in range(n):
+        ax, ay = poly[i]
+        bx, by = poly[(i + 1) % n]
+        dx, dy = bx - ax, by - ay
+        L2 = dx * dx + dy * dy
+        t = min(max(((p[0] - ax) * dx + (p[1] - ay) * dy) / L2, 0.0), 1.0) if L2 else 0.0
+        q = (ax + t * dx, ay + t * dy)
+        d = math.dist(p, q)
+        if d < bd:
+            best, bd = q, d
+    return best, bd
+
+
+def gap_bridges(zones, gap: float):
+    """Convex 'bridges' closing corridors narrower than `gap` between zones that do
+    not overlap: the hull of each zone's vertices within `gap` of the other and their
+    closest points there. A corridor that narrow cannot be flown at speed."""
+    if gap <= 0.0 or len(zones) < 2:
+        return []
+    cs = ConvexSet(zones)
+    bb = cs.bbox
+    out = []
+    for i in range(len(zones)):
+        for j in range(i + 1, len(zones)):
+            if (bb[i, 0] > bb[j, 2] + gap or bb[j, 0] > bb[i, 2] + gap or
+                    bb[i, 1] > bb[j, 3] + gap or bb[j, 1] > bb[i, 3] + gap):
+                continue
+            A, B = zones[i], zones[j]
+            pts = []
+            for P, Q in ((A, B), (B, A)):
+                for v in P:
+                    q, d = _closest_on(v, Q)
+                    if d < gap:
+                        pts += [tuple(v), q]
+            if not pts:
+                continue
+            if cs.inside(pts, 1e-6)[:, [i, j]].any():
+                continue  # the zones overlap: already one obstacle
+            hull = convex_hull(pts)
+            area2 = sum(hull[k][0] * hull[(k + 1) % len(hull)][1] - hull[(k + 1) % len(hull)][0] * hull[k][1]
+                        for k in range(len(hull))) if len(hull) >= 3 else 0.0
+            if area2 < 1e-3:
+                # corner against corner or edge: a thin plate along the closing segment
+                (ax, ay), (bx, by) = hull[0], hull[-1]
+                L = math.hypot(bx - ax, by - ay) or 1.0
+                nx, ny = -(by - ay) / L * 0.1, (bx - ax) / L * 0.1
+                hull = convex_hull([(ax + nx, ay + ny), (bx + nx, by + ny), (bx - nx, by - ny), (ax - nx, ay - ny)])
+            # grown a little so it overlaps both zones: no zero-width seam to slide along
+            out.append(inflate_convex(hull, 0.05))
+    return out
+
+
 class Avoider:
-    def __init__(self, obstacles, margin_m: float, circle_sides: int = 8):
+    def __init__(self, obstacles, margin_m: float, gap_m: float = 0.0, circle_sides: int = 8):
         self.obstacles = list(obstacles)
         self.margin = margin_m
         self.zones = [inflate_obstacle(o, margin_m, circle_sides) for o in self.obstacles]
+        # zones past len(obstacles) are bridges across corridors narrower than gap_m
+        self.zones += gap_bridges(self.zones, gap_m)
         self.cs = ConvexSet(self.zones)
         self._graph = None
         self.latched: dict[int, int] = {}  # obstacle index -> +1 left / -1 right

@@ -20,6 +20,12 @@ _KP_RULES = ["BBBBBBB", "SBBBBBS", "SSBBBSS", "SSSBSSS", "SSBBBSS", "SBBBBBS", "
 _KD_RULES = ["SSSSSSS", "BBSSSBB", "BBBSBBB", "BBBBBBB", "BBBSBBB", "BBSSSBB", "SSSSSSS"]
 KP_TABLE = tuple(tuple(1.0 if c == "B" else 0.0 for c in row) for row in _KP_RULES)
 KD_TABLE = tuple(tuple(1.0 if c == "B" else 0.0 for c in row) for row in _KD_RULES)
+# per cell (i, j) of the 6x6 grid between set centres: the corner values
+# (p00, p01, p10, p11, d00, d01, d10, d11), flat for the 250 Hz loop
+_CELLS = tuple(
+    (KP_TABLE[i][j], KP_TABLE[i][j + 1], KP_TABLE[i + 1][j], KP_TABLE[i + 1][j + 1],
+     KD_TABLE[i][j], KD_TABLE[i][j + 1], KD_TABLE[i + 1][j], KD_TABLE[i + 1][j + 1])
+    for i in range(6) for j in range(6))
 
 
 def fuzzy_gains(e_n: float, de_n: float):
@@ -29,20 +35,23 @@ def fuzzy_gains(e_n: float, de_n: float):
     weighted-average defuzzification with singletons Small = 0, Big = 1. With
     complementary triangles this is exactly bilinear interpolation of the rule table
     between set centres, which is how it is computed (4 rules fire at most)."""
-    fe = (min(1.0, max(-1.0, e_n)) + 1.0) * 3.0
-    fd = (min(1.0, max(-1.0, de_n)) + 1.0) * 3.0
-    i = min(int(fe), 5)
-    j = min(int(fd), 5)
+    fe = (e_n + 1.0) * 3.0
+    fd = (de_n + 1.0) * 3.0
+    fe = 0.0 if fe < 0.0 else (6.0 if fe > 6.0 else fe)
+    fd = 0.0 if fd < 0.0 else (6.0 if fd > 6.0 else fd)
+    i = int(fe)
+    j = int(fd)
+    if i > 5:
+        i = 5
+    if j > 5:
+        j = 5
     a = fe - i
     b = fd - j
-    w00 = (1.0 - a) * (1.0 - b)
-    w01 = (1.0 - a) * b
-    w10 = a * (1.0 - b)
-    w11 = a * b
-    P, D = KP_TABLE, KD_TABLE
-    kp = w00 * P[i][j] + w01 * P[i][j + 1] + w10 * P[i + 1][j] + w11 * P[i + 1][j + 1]
-    kd = w00 * D[i][j] + w01 * D[i][j + 1] + w10 * D[i + 1][j] + w11 * D[i + 1][j + 1]
-    return kp, kd
+    p00, p01, p10, p11, d00, d01, d10, d11 = _CELLS[i * 6 + j]
+    kp0 = p00 + (p01 - p00) * b
+    kd0 = d00 + (d01 - d00) * b
+    return (kp0 + (p10 + (p11 - p10) * b - kp0) * a,
+            kd0 + (d10 + (d11 - d10) * b - kd0) * a)
 
 
 class FuzzyPD:
@@ -81,6 +90,7 @@ class Controller:
         self._version = -1
         self.z_int = 0.0
         self.u_int = 0.0
+        self.turn_sign = 0.0
         self.yaw = FuzzyPD(0, 0, 0, 0, 1, 1)
         self.pitch = FuzzyPD(0, 0, 0, 0, 1, 1)
         self.roll = FuzzyPD(0, 0, 0, 0, 1, 1)
@@ -137,7 +147,13 @@ class Controller:
         self.u_int = min(max(self.u_int, -1.0), 1.0)
         a_along = self.vel_kp * e_u + self.u_int
         a_lim = 9.81 * math.tan(self.tilt_max)
-        a_left = max(U, 2.0) * self.vel_lat_kp * wrap_pi(psi_d - chi)
+        err = wrap_pi(psi_d - chi)
+        # near a reversal the sign of the error flips from step to step: keep turning
+        # the way the turn started
+        if abs(err) > 2.6 and self.turn_sign and err * self.turn_sign < 0:
+            err = self.turn_sign * (2.0 * math.pi - abs(err))
+        self.turn_sign = (1.0 if err > 0 else -1.0) if abs(err) > 1.0 else 0.0
+        a_left = max(U, 2.0) * self.vel_lat_kp * err
         a_left = min(max(a_left, -a_lim), a_lim)
         # the turn has priority over speed changes within the tilt limit
         room = math.sqrt(max(a_lim * a_lim - a_left * a_left, 0.0))

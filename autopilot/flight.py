@@ -67,8 +67,8 @@ class FlightStack:
     # -- configuration ------------------------------------------------------------
     def set_fence(self, obstacles) -> None:
         self.obstacles = list(obstacles)
-        self._margin = self.p["AVD_MARGIN"]
-        self.follower.set_avoider(Avoider(self.obstacles, self._margin) if self.obstacles else None)
+        self._margin = (self.p["AVD_MARGIN"], self.p["AVD_GAP"])
+        self.follower.set_avoider(Avoider(self.obstacles, *self._margin) if self.obstacles else None)
 
     def set_mission(self, items) -> None:
         """Replace the mission; in AUTO the new one starts from its first item."""
@@ -275,7 +275,7 @@ class FlightStack:
         dt = 0.004 if self.t is None else max(m.t - self.t, 1e-6)
         self.t = m.t
         self._m = m
-        if self._margin != self.p["AVD_MARGIN"]:
+        if self._margin != (self.p["AVD_MARGIN"], self.p["AVD_GAP"]):
             self.set_fence(self.obstacles)
         if not self.armed:
             self.landed = True
@@ -290,7 +290,8 @@ class FlightStack:
                 self._psi_d = self.follower.update(m, m.t)
                 self._drain_follower()
             if self.phase == FOLLOW:
-                ax, ay = self.ctrl.cruise_accel(dt, self.speed, self._psi_d, m.vx, m.vy, m.psi)
+                ax, ay = self.ctrl.cruise_accel(dt, min(self.speed, self.follower.speed_limit(m.x, m.y)),
+                                                self._psi_d, m.vx, m.vy, m.psi)
                 theta_d, phi_d = self.ctrl.attitude_targets(ax, ay)
                 self._z_d = self._alt
         if self.phase == IDLE:

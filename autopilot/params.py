@@ -58,6 +58,7 @@ _SPECS = [
     ParamSpec("AVD_MARGIN", 5.0, float, "safety radius: obstacles inflated by it (m)", 0.0, 100.0),
     ParamSpec("AVD_HORIZON", 60.0, float, "look-ahead along the intended track (m)", 5.0, 2000.0),
     ParamSpec("AVD_REJOIN", 20.0, float, "rejoin the path this far past a blocked stretch (m)", 0.0, 500.0),
+    ParamSpec("AVD_GAP", 4.0, float, "corridors narrower than this between safety zones are closed (m)", 0.0, 100.0),
     ParamSpec("AVD_CUT", 2.0, float, "turn anticipation at route vertices may cut this far into the corner (m)", 0.0, 50.0),
     ParamSpec("AVD_HYST", 1.0, float, "extra clearance needed to end avoidance (m)", 0.0, 20.0),
     ParamSpec("AVD_RATE_HZ", 10.0, float, "rate of the blocking checks (Hz)", 1.0, 50.0),

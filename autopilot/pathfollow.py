@@ -16,6 +16,7 @@ from .frames import wrap_pi
 from .guidance import (Leg, l1_heading, paper_heading, predict_xtrack, proportional_heading,
                        saturation)
 from .params import LAW_L1, LAW_PROP
+from .visgraph import path_length
 
 PATH, AVOID, NO_PATH, DONE = "path", "avoid", "no_path", "done"
 
@@ -33,6 +34,7 @@ class PathFollower:
         self.route: list = []
         self.route_legs: list[Leg] = []
         self.route_lead: list[float] = []
+        self.route_speed: list[float] = []
         self.rk = 0
         self.rejoin_k = 0
         self.track: Leg | None = None
@@ -255,11 +257,14 @@ class PathFollower:
         d_T = max(self._intercept(eps), rejoin)
         # past every blocked stretch that starts within the horizon, chaining stretches
         # closer together than the rejoin distance
-        reach = max(p["AVD_HORIZON"], d_T)
+        # (stretches that start within the look-ahead of the rejoin point too: leaving
+        # the path again right after rejoining it leaves no room to turn)
+        horizon = p["AVD_HORIZON"]
+        reach = max(horizon, d_T)
         for a, b, _ in av.blocked_intervals(self.legs, self.k, s, math.inf):
             if a < reach:
                 d_T = max(d_T, b + rejoin)
-                reach = max(reach, d_T + rejoin)
+                reach = max(reach, d_T + horizon)
         tx, ty, tk, past_end = self._walk(self.k, s, d_T)
         if av.inside((tx, ty)):
             safe = self._nearest_safe(tx, ty)
@@ -275,11 +280,19 @@ class PathFollower:
             route = [P, (tx, ty)]
         else:
             psi = math.atan2(m.vy, m.vx) if math.hypot(m.vx, m.vy) > 1.0 else m.psi
-            side = self.latched.get(z) or av.eq13_side(z, m.x, m.y, psi)
-            route = av.route(P, (tx, ty), z, side)
-            if route is None:
-                side = -side
+            side = self.latched.get(z)
+            if side:
                 route = av.route(P, (tx, ty), z, side)
+            if not side or route is None:
+                # Eq. 13 picks the side; the graph gives each side's route, and a side
+                # whose route is much longer (another obstacle behind it) or missing
+                # gives way to the other
+                side = av.eq13_side(z, m.x, m.y, psi)
+                route = av.route(P, (tx, ty), z, side)
+                other = av.route(P, (tx, ty), z, -side)
+                if other is not None and (route is None or
+                                          path_length(route) > 1.25 * path_length(other)):
+                    side, route = -side, other
             if route is None:
                 route = av.route(P, (tx, ty))
                 side = av.side_of(route, z) if route else 0
@@ -297,7 +310,8 @@ class PathFollower:
         self.rejoin_k = tk
         self.mode = AVOID
         self._set_track(self.route_legs[0])
-        where = "" if z is None else f" obstacle {z + 1} on the {'left' if side > 0 else 'right'}"
+        name = f"obstacle {z + 1}" if z is not None and z < len(av.obstacles) else "a narrow gap"
+        where = "" if z is None else f" {name} on the {'left' if side > 0 else 'right'}"
         self.events.append(("avoid", f"avoidance engaged:{where} ({len(route) - 2} vertices)"))
 
     def _turn_leads(self, legs, after: Leg):
@@ -310,18 +324,34 @@ class PathFollower:
         a_turn = 0.8 * 9.81 * math.tan(math.radians(p["ANGLE_MAX"]))
         R = p["WPNAV_SPEED"] ** 2 / a_turn
         cut = p["AVD_CUT"]
-        leads = []
+        leads, speeds = [], []
         for i, leg in enumerate(legs):
             nxt = legs[i + 1] if i + 1 < len(legs) else after
             D = abs(wrap_pi(nxt.psi_p - leg.psi_p))
             if D < 1e-3:
                 leads.append(0.0)
+                speeds.append(math.inf)
                 continue
             sec = 1.0 / math.cos(min(D, 3.0) / 2.0)
             Rp = min(R, cut / (sec - 1.0)) if sec > 1.0 else R
             leads.append(min(Rp * math.tan(min(D, 3.0) / 2.0), 0.5 * leg.length,
                              0.5 * nxt.length if i + 1 < len(legs) else math.inf))
+            # the arc of radius R' is flown at the speed that turns on it
+            speeds.append(math.sqrt(a_turn * Rp) if Rp < R else math.inf)
+        self.route_speed = speeds
         return leads
+
+    def speed_limit(self, x: float, y: float) -> float:
+        """Speed allowed now: braking (WPNAV_ACCEL) to the corner speed of the next
+        route vertex, so sharp detour corners stay flyable; inf on the path."""
+        if self.mode != AVOID or self.rk >= len(self.route_legs):
+            return math.inf
+        rl = self.route_legs[self.rk]
+        vc = self.route_speed[self.rk]
+        if vc == math.inf:
+            return math.inf
+        d = max(rl.length - self.route_lead[self.rk] - rl.along(x, y), 0.0)
+        return math.sqrt(vc * vc + 2.0 * self.p["WPNAV_ACCEL"] * d)
 
     def _first_zone(self, P, T):
         av = self.avoider

@@ -1,14 +1,15 @@
 """Whole flights in one process: the paper's scenarios, baselines, random obstacle fields."""
 import math
-import random
 
 import numpy as np
 import pytest
 
-from autopilot.geometry import Circle, Polygon, inflate_obstacle
+from autopilot.geometry import inflate_obstacle
 from autopilot.params import Params
+from autopilot.avoidance import Avoider
 from autopilot.visgraph import VisibilityGraph
 from uqh_sitl.report import path_xtrack, summarize
+from uqh_sitl.fields import random_field
 from uqh_sitl.run import run_scenario
 from uqh_sitl.scenario import load_scenario, parse_scenario
 
@@ -101,36 +102,15 @@ def test_no_obstacles_straight_leg():
     assert s["xtrack_rms_last50_m"] < 0.02
 
 
-def random_field_scenario(seed):
-    rng = random.Random(seed)
-    obstacles = []
-    while len(obstacles) < rng.randint(3, 12):
-        cx, cy = rng.uniform(30, 165), rng.uniform(-40, 40)
-        if rng.random() < 0.25:
-            o = Circle((cx, cy), rng.uniform(3, 10))
-        else:
-            w, h = rng.uniform(4, 25), rng.uniform(4, 25)
-            o = Polygon(((cx - w / 2, cy - h / 2), (cx + w / 2, cy - h / 2),
-                         (cx + w / 2, cy + h / 2), (cx - w / 2, cy + h / 2)))
-        if not o.contains(0, 0):
-            obstacles.append(o)
-    if seed % 5 == 0:   # a wall of touching squares across the path
-        x = rng.uniform(60, 140)
-        for y in range(-30, 30, 10):
-            obstacles.append(Polygon(((x, y), (x + 10, y), (x + 10, y + 10), (x, y + 10))))
-    return obstacles
-
-
 @pytest.mark.parametrize("seed", range(50))
 def test_random_obstacle_field(seed):
-    obstacles = random_field_scenario(seed)
-    scn = parse_scenario({"start": [0, 0], "path": [[0, 0], [200, 0]], "duration": 90})
-    scn.obstacles = obstacles
+    scn = random_field(seed)
+    obstacles = scn.obstacles
     res = run_scenario(scn, seed=seed)
     s = summarize(res)
     assert not s["collided"]
     zones = [inflate_obstacle(o, 5.0) for o in obstacles]
-    reachable = VisibilityGraph(zones).shortest_path((0, 0), (200, 0)) is not None
+    reachable = Avoider(obstacles, 5.0, 4.0).graph.shortest_path((0, 0), (200, 0)) is not None
     assert s["outcome"] == ("goal_reached" if reachable else "no_path")
 
 

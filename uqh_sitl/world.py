@@ -22,10 +22,25 @@ class World:
         bb += [(x - r, y - r, x + r, y + r) for x, y, r in self._circ]
         self._bbox = np.array(bb, dtype=float).reshape(-1, 4)
         self._shapes = polys + circles
+        self._ref = (0.0, 0.0)
+        self._free2 = -1.0
 
     def collided(self, x: float, y: float) -> bool:
-        """Vehicle body (a disk of body_radius) touches an obstacle."""
+        """Vehicle body (a disk of body_radius) touches an obstacle.
+
+        Called every exchange step: after an exact clearance c is computed, nothing
+        can be touched before the vehicle has moved c - body from there, so most
+        calls are one distance check."""
         if not len(self._bbox):
+            return False
+        dx, dy = x - self._ref[0], y - self._ref[1]
+        if dx * dx + dy * dy < self._free2:
+            return False
+        c = float(self.clearance([x], [y])[0])
+        free = c - self.body
+        if free > 0.5:
+            self._ref = (x, y)
+            self._free2 = (free - 0.25) ** 2
             return False
         b = self.body
         bb = self._bbox
