@@ -245,25 +245,37 @@ class ConvexSet:
 
     def segments_blocked(self, A, B, tol: float = TOL, ignore=None) -> np.ndarray:
         """(K,) bool: segment k enters some polygon. ignore: optional (K, P) bool mask
-        of polygons not to test for that segment."""
+        of polygons not to test for that segment.
+
+        Broad phase: the polygon's bounding circle against the segment's thin strip
+        (two small matrix products, far more selective than bounding boxes for long
+        diagonal segments); narrow phase: the separating-axis test."""
         A = np.asarray(A, dtype=float).reshape(-1, 2)
         B = np.asarray(B, dtype=float).reshape(-1, 2)
         K = len(A)
         out = np.zeros(K, dtype=bool)
         if K == 0 or len(self) == 0:
             return out
-        lo = np.minimum(A, B)
-        hi = np.maximum(A, B)
-        bb = self.bbox
-        cand = ((lo[:, None, 0] < bb[None, :, 2] - tol) & (hi[:, None, 0] > bb[None, :, 0] + tol) &
-                (lo[:, None, 1] < bb[None, :, 3] - tol) & (hi[:, None, 1] > bb[None, :, 1] + tol))
-        if ignore is not None:
-            cand &= ~ignore
-        ks, ps = np.nonzero(cand)
-        if len(ks) == 0:
-            return out
-        hit = self.blocked_pairs(A[ks], B[ks], ps, tol)
-        out[ks[hit]] = True
+        C = self.center
+        R = self.radius - tol
+        for k0 in range(0, K, 4096):
+            a = A[k0:k0 + 4096]
+            D = B[k0:k0 + 4096] - a
+            L = np.hypot(D[:, 0], D[:, 1])
+            L[L == 0.0] = 1e-12
+            u = D / L[:, None]
+            nrm = np.stack([-u[:, 1], u[:, 0]], axis=1)
+            off = nrm @ C.T - np.einsum("kj,kj->k", nrm, a)[:, None]
+            along = u @ C.T - np.einsum("kj,kj->k", u, a)[:, None]
+            cand = (np.abs(off) < R) & (along > -R) & (along < L[:, None] + R)
+            if ignore is not None:
+                cand &= ~ignore[k0:k0 + 4096]
+            ks, ps = np.nonzero(cand)
+            if len(ks) == 0:
+                continue
+            ks += k0
+            hit = self._sat(A[ks], B[ks], ps, tol)
+            out[ks[hit]] = True
         return out
 
     def leaving(self, p, D, zones) -> np.ndarray:

@@ -2,8 +2,8 @@
 
 Columns: outcome; cross-track RMS over the path-following flight and over the last
 50 m of the path; maximum deviation from the path; time to converge (from the first
-horizontal motion until |eps| < 0.5 m for the first time, the start being 14.6 m off
-the path in the paper's scenarios); minimum clearance to the obstacles.
+horizontal motion until |eps| < 0.5 m and stays there for 5 s; the start is 14.6 m off
+the path in the paper's scenarios, 20 m in offset-20m); minimum clearance.
 
     python bench/guidance.py
 """
@@ -17,19 +17,24 @@ from uqh_sitl.scenario import load_scenario, parse_scenario
 SCENARIOS = ["paper-1", "paper-2", "paper-1-noisy", "paper-2-noisy"]
 
 
-def converge_time(res):
+def converge_time(res, band=0.5, hold=5.0):
+    """From the first horizontal motion until |eps| < band and stays so for `hold` s."""
     a = np.array([r[:12] for r in res.rows])
     t0 = res.move_t or 0.0
     sel = (a[:, 0] >= t0) & (a[:, 3] > 5)
+    t = a[sel, 0]
     e = np.abs(path_xtrack(res.scenario.path, a[sel, 1], a[sel, 2]))
-    hit = np.nonzero(e < 0.5)[0]
-    return a[sel, 0][hit[0]] - t0 if len(hit) else float("nan")
+    for i in np.nonzero(e < band)[0]:
+        win = (t >= t[i]) & (t <= t[i] + hold)
+        if t[-1] >= t[i] + hold and (e[win] < band).all():
+            return t[i] - t0
+    return float("nan")
 
 
 def main():
     scns = [load_scenario(n) for n in SCENARIOS]
     scns.append(parse_scenario({"name": "offset-20m", "start": [0, 20], "path": [[0, 0], [400, 0]],
-                                "duration": 60}))
+                                "duration": 90}))
     print(f"{'scenario':14s} {'law':13s} {'outcome':13s} {'rms':>7s} {'rms50':>7s} {'max':>7s}"
           f" {'t_conv':>7s} {'clear':>7s}")
     for scn in scns:

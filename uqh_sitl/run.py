@@ -11,6 +11,7 @@ import time
 from dataclasses import dataclass, field
 
 from autopilot.flight import AUTO, MODE_NAMES, FlightStack
+from autopilot.guidance import Leg
 from autopilot.mission import scenario_mission
 from autopilot.params import Params
 
@@ -69,6 +70,7 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
     fs.set_mode(AUTO)
     fs.arm()
     xs, ys, rows = res.xs, res.ys, res.rows
+    first_leg = Leg(scn.path[0], scn.path[1]) if len(scn.path) > 1 else None
     follower = fs.follower
     guid_seen = None
     Ts = params["GD_TS"]
@@ -107,13 +109,14 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
             res.truth_eps.append((t, leg.xtrack(s[0], s[1]), follower.k))
             res.pred.append((t, follower.eps_hat_path, follower.eps_hat_raw_path, follower.k))
         if k % log_every == 0:
-            leg = follower.legs[follower.k] if follower.legs else None
+            # before the mission leg is active, against the path's first leg
+            leg = follower.legs[follower.k] if follower.legs else first_leg
             eps_true = leg.xtrack(x, y) if leg else 0.0
             mode = MODE_NAMES.get(fs.mode, str(fs.mode))
             if fs.avoiding:
                 mode += ":avoid"
             rows.append((round(t + dt, 4), x, y, s[2], s[3], s[4], s[5], s[6], s[7], s[8],
-                         eps_true, follower.eps_hat_path if leg else 0.0, mode, *pwm))
+                         eps_true, follower.eps_hat_path if follower.legs else eps_true, mode, *pwm))
         if fs.no_path and stop_on_no_path:
             res.outcome = "no_path"
             k += 1
