@@ -74,3 +74,24 @@ class GeoOrigin:
         lat = math.asin(cos_c * self._sin0 + xr * sin_c * self._cos0 / c)
         lon = self._lon0 + math.atan2(yr * sin_c, c * self._cos0 * cos_c - xr * self._sin0 * sin_c)
         return math.degrees(lat), math.degrees(lon)
+
+
+def attitude_enu_to_ned(phi: float, theta: float, psi: float):
+    """The paper's (phi, theta, psi) -> MAVLink (roll, pitch, yaw).
+
+    Eq. 1: theta > 0 accelerates along the heading, i.e. nose down, so MAVLink pitch
+    is -theta; phi > 0 accelerates to the right, as MAVLink roll; yaw as above."""
+    return phi, -theta, yaw_enu_to_ned(psi)
+
+
+def attitude_ned_to_enu(roll: float, pitch: float, yaw: float):
+    return roll, -pitch, yaw_ned_to_enu(yaw)
+
+
+def rates_enu_to_ned(phi_rate: float, theta_rate: float, psi_rate: float):
+    """Euler-angle rates of Eq. 1 -> MAVLink roll/pitch/yaw speeds (same signs as above)."""
+    return phi_rate, -theta_rate, -psi_rate
+
+
+def rates_ned_to_enu(roll_rate: float, pitch_rate: float, yaw_rate: float):
+    return roll_rate, -pitch_rate, -yaw_rate

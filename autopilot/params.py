@@ -100,6 +100,40 @@ _SPECS = [
     ParamSpec("VEH_UC_MAX", 0.05, float, "PWM command saturation uc_max", 1e-4, 10.0),
 ]
 
+# ArduPilot parameters that QGroundControl reads without checking (MAVLINK-CLIENTS.md);
+# served beside the project's own, not used by the flight stack.
+_COMPAT = "ArduPilot compatibility parameter (read by QGroundControl)"
+_SPECS += [
+    ParamSpec("SYSID_THISMAV", 1, int, "MAVLink system id of the vehicle", 1, 255),
+    ParamSpec("RCMAP_ROLL", 1, int, _COMPAT, 1, 16),
+    ParamSpec("RCMAP_PITCH", 2, int, _COMPAT, 1, 16),
+    ParamSpec("RCMAP_THROTTLE", 3, int, _COMPAT, 1, 16),
+    ParamSpec("RCMAP_YAW", 4, int, _COMPAT, 1, 16),
+]
+for _ch in range(1, 5):
+    _SPECS += [ParamSpec(f"RC{_ch}_MIN", 1000, int, _COMPAT, 800, 2200),
+               ParamSpec(f"RC{_ch}_MAX", 2000, int, _COMPAT, 800, 2200),
+               ParamSpec(f"RC{_ch}_TRIM", 1500, int, _COMPAT, 800, 2200)]
+_SPECS += [
+    ParamSpec("COMPASS_DEV_ID", 0, int, _COMPAT),
+    ParamSpec("COMPASS_DEV_ID2", 0, int, _COMPAT),
+    ParamSpec("COMPASS_DEV_ID3", 0, int, _COMPAT),
+    ParamSpec("INS_ACCOFFS_X", 0.001, float, _COMPAT),
+    ParamSpec("INS_ACCOFFS_Y", 0.001, float, _COMPAT),
+    ParamSpec("INS_ACCOFFS_Z", 0.001, float, _COMPAT),
+    ParamSpec("BATT_MONITOR", 4, int, _COMPAT, 0, 30),
+    ParamSpec("BATT_CAPACITY", 5000, int, "simulated battery capacity (mAh)", 100, 100000),
+    ParamSpec("BATT_LOW_VOLT", 10.5, float, _COMPAT),
+    ParamSpec("BATT_LOW_MAH", 0, int, _COMPAT),
+    ParamSpec("BATT_FS_LOW_ACT", 0, int, _COMPAT),
+    ParamSpec("BATT_CRT_VOLT", 0.0, float, _COMPAT),
+    ParamSpec("BATT_CRT_MAH", 0, int, _COMPAT),
+    ParamSpec("BATT_FS_CRT_ACT", 0, int, _COMPAT),
+    ParamSpec("FS_GCS_ENABLE", 0, int, _COMPAT),
+    ParamSpec("FS_GCS_TIMEOUT", 5.0, float, _COMPAT),
+    ParamSpec("FS_OPTIONS", 0, int, _COMPAT),
+]
+
 SPECS = {s.name: s for s in _SPECS}
 
 
@@ -127,6 +161,10 @@ class Params:
     @staticmethod
     def names():
         return [s.name for s in _SPECS]
+
+    @staticmethod
+    def spec(name: str) -> ParamSpec | None:
+        return SPECS.get(name)
 
     def __getitem__(self, name: str):
         return self._v[name]

@@ -77,7 +77,7 @@ def test_bad_scenario_is_one_line_exit_2(tmp_path, text, needle):
     (["run", "paper-1", "--param", "NOPE=1"], "NOPE"),
     (["run", "paper-1", "--param", "GD_KC=abc"], "GD_KC"),
     (["run", "paper-1", "--law", "magic"], "--law"),
-    (["fly"], "invalid choice"),
+    (["fly"], "unrecognized arguments"),
 ])
 def test_bad_flags_are_one_line_exit_2(tmp_path, args, needle):
     p = run_cli(*args, "--out", str(tmp_path / "o"))

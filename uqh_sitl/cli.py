@@ -74,16 +74,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    ap = build_parser()
-    args = ap.parse_args(argv)
-    if args.command is None:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not argv or argv[0] != "run":
+        # without the `run` sub-command this is the simulator process
+        if argv[:1] in (["-h"], ["--help"]):
+            build_parser().print_help()
+            print("\nwithout a sub-command: the simulator process; uqh-sitl --help-process for its flags")
+            return EXIT_OK
         from .process import main as sim_main
-        return sim_main(argv)
+        return sim_main([a for a in argv if a != "--help-process"] + (["--help"] if "--help-process" in argv else []))
+    args = build_parser().parse_args(argv)
     try:
         return args.func(args)
     except KeyboardInterrupt:
         return 130
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -12,7 +12,9 @@ from dataclasses import dataclass, field
 
 from autopilot.flight import AUTO, MODE_NAMES, FlightStack
 from autopilot.guidance import Leg
-from autopilot.mission import scenario_mission
+from autopilot.frames import GeoOrigin
+from autopilot.mavitems import fence_to_obstacles, mission_to_enu, obstacles_fence_items, scenario_mission_items
+from autopilot.simlink import wire, wire_pwm
 from autopilot.params import Params
 
 from .plant import Plant
@@ -56,29 +58,34 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
     sensors = Sensors(scn.noise, seed)
     wind = Wind(scn.wind_mean, scn.gust_std, scn.gust_tau, seed)
     world = World(scn.obstacles, body_radius_m=vehicle.L_m)
-    fs = FlightStack(params, obstacles=scn.obstacles,
-                     mission=scenario_mission(scn.path, scn.altitude, scn.speed))
+    # mission and fence pass through the MAVLink items, as over the link
+    origin = GeoOrigin(*scn.home)
+    fs = FlightStack(params, obstacles=fence_to_obstacles(obstacles_fence_items(scn.obstacles, origin), origin)[0],
+                     mission=mission_to_enu(scenario_mission_items(scn, origin), origin))
     res = RunResult(scn, [], [], [], params=params)
-    dt = 1.0 / exchange_hz
+    dt_us = int(round(1e6 / exchange_hz))
+    dt = dt_us / 1e6
     n_max = int(round(scn.duration * exchange_hz))
     log_every = max(1, int(round(exchange_hz / log_hz)))
     goal = scn.goal
     last_seq = len(fs.mission) - 2          # the final NAV_WAYPOINT
     s = plant.s
-    m = sensors.measure(s, 0.0)
-    fs.step(m)
-    fs.set_mode(AUTO)
-    fs.arm()
     xs, ys, rows = res.xs, res.ys, res.rows
     first_leg = Leg(scn.path[0], scn.path[1]) if len(scn.path) > 1 else None
     follower = fs.follower
     guid_seen = None
-    Ts = params["GD_TS"]
     wall0 = time.perf_counter()
+    # the canonical start (as `uqh-gcs fly` over UDP with the simulator held at step 0):
+    # the disarmed answer to step 0, then AUTO and arm, then time runs
+    m = wire(sensors.measure(s, 0.0))
+    pwm = wire_pwm(fs.step(m))
+    fs.set_mode(AUTO)
+    fs.arm()
     k = 0
     for k in range(n_max):
-        t = k * dt
-        pwm = fs.step(m)
+        t = k * dt_us / 1e6
+        if k > 0:
+            pwm = wire_pwm(fs.step(m))
         # events
         if fs.events:
             for ev in fs.events:
@@ -87,16 +94,17 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
                 if ev[0] == "text":
                     res.events.append((round(t, 3), ev[2]))
             fs.events.clear()
-        plant.step(pwm, t + dt, wind.step(dt))
+        t_next = (k + 1) * dt_us / 1e6
+        plant.step(pwm, t_next, wind.step(dt))
         x, y = s[0], s[1]
         xs.append(x)
         ys.append(y)
         if res.takeoff_t is None and s[2] > 0.1:
-            res.takeoff_t = t + dt
+            res.takeoff_t = t_next
         if res.move_t is None and s[3] * s[3] + s[4] * s[4] > 0.25:
-            res.move_t = t + dt
+            res.move_t = t_next
         if res.goal_t is None and math.hypot(x - goal[0], y - goal[1]) < 5.0:
-            res.goal_t = t + dt
+            res.goal_t = t_next
         if world.collided(x, y):
             res.collided = True
             res.outcome = "collision"
@@ -115,18 +123,18 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
             mode = MODE_NAMES.get(fs.mode, str(fs.mode))
             if fs.avoiding:
                 mode += ":avoid"
-            rows.append((round(t + dt, 4), x, y, s[2], s[3], s[4], s[5], s[6], s[7], s[8],
+            rows.append((round(t_next, 4), x, y, s[2], s[3], s[4], s[5], s[6], s[7], s[8],
                          eps_true, follower.eps_hat_path if follower.legs else eps_true, mode, *pwm))
         if fs.no_path and stop_on_no_path:
             res.outcome = "no_path"
             k += 1
             break
         if fs.landed and not fs.armed and res.takeoff_t is not None:
-            res.landed_t = t + dt
+            res.landed_t = t_next
             res.outcome = "goal_reached" if res.reached_goal else "timeout"
             k += 1
             break
-        m = sensors.measure(s, t + dt)
+        m = wire(sensors.measure(s, t_next))
     else:
         k = n_max
     res.wall_time_s = time.perf_counter() - wall0

@@ -142,7 +142,7 @@ def bundled_scenario_path(name: str) -> Path:
 def load_scenario(path: str | Path) -> Scenario:
     """Load a scenario file; a bare name (e.g. 'paper-1') finds a bundled scenario."""
     p = Path(path)
-    if not p.exists() and not p.suffix:
+    if not p.is_file() and not p.suffix:
         bp = bundled_scenario_path(str(path))
         if bp.exists():
             p = bp

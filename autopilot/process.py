@@ -1,0 +1,166 @@
+"""`uqh-autopilot`: the flight stack on the simulator link, ground stations on UDP.
+
+A thin shell: it moves bytes between sockets and the sans-IO FlightStack and
+VehicleServer, and keeps the wall clock for protocol timeouts. Sim time comes from
+the sensor messages.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import os
+import select
+import signal
+import sys
+import time
+
+from .flight import FlightStack
+from .mavserver import Storage, VehicleServer
+from .params import ParamError, Params
+from .simlink import ID_ATT, ID_LPN, FastCodec, measurement_from_fields
+from .udplink import LinkError, UdpLink
+
+EXIT_BAD_INPUT = 2
+GCS_PERIOD_S = 0.005
+
+
+class OneLineParser(argparse.ArgumentParser):
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def signing_key(text: str | None) -> bytes | None:
+    """64 hex digits are the key itself; anything else is a passphrase (sha256, as
+    MAVProxy's `signing setup`)."""
+    if not text:
+        return None
+    try:
+        if len(text) == 64:
+            return bytes.fromhex(text)
+    except ValueError:
+        pass
+    return hashlib.sha256(text.encode()).digest()
+
+
+def build_parser():
+    ap = OneLineParser(prog="uqh-autopilot", description="uqh autopilot: flight stack and MAVLink server")
+    ap.add_argument("--sim", default="udpin:127.0.0.1:4560", help="simulator link (default udpin:127.0.0.1:4560)")
+    ap.add_argument("--gcs", action="append", metavar="URL",
+                    help="ground-station link, repeatable (default udpout:127.0.0.1:14550 and udpout:127.0.0.1:14540)")
+    ap.add_argument("--params", help="parameter YAML (NAME: value)")
+    ap.add_argument("--storage", help="folder for the persisted mission, fence, parameters and signing key")
+    ap.add_argument("--signing-key", help="MAVLink 2 signing key: 64 hex digits or a passphrase")
+    ap.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
+    ap.add_argument("--cpu", type=int, help="pin to this CPU core; give the simulator the same core for a "
+                    "fast lockstep at --speed max (the hand-over within a core is far cheaper)")
+    return ap
+
+
+class Autopilot:
+    def __init__(self, args):
+        self.params = Params.from_yaml(args.params) if args.params else Params()
+        self.fs = FlightStack(self.params)
+        key = signing_key(args.signing_key)
+        self.server = VehicleServer(self.fs, Storage(args.storage), sysid=args.sysid, signing_key=key)
+        self.sim = UdpLink(args.sim, args.sysid, 1)
+        urls = args.gcs or ["udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540"]
+        self.gcs = [UdpLink(u, args.sysid, 1, link_id=i + 1) for i, u in enumerate(urls)]
+        self._key = None
+        self._sync_signing()
+        self.codec = FastCodec(args.sysid, 1)
+        self._last_t = None
+        self._last_pwm = (0.0, 0.0, 0.0, 0.0)
+        self.running = True
+
+    def _sync_signing(self):
+        if self.server.signing_key != self._key:
+            self._key = self.server.signing_key
+            for g in self.gcs:
+                g.set_signing(self._key)
+
+    def _dispatch(self, out):
+        """Send, one datagram per link and peer (MAVLink allows several messages per
+        datagram; every send also wakes the receiver)."""
+        if not out:
+            return
+        batches = {}
+        for link, peer, msg in out:
+            for g in ([link] if link is not None else self.gcs):
+                data = g.pack(msg)
+                for p in ([peer] if peer is not None else g.peers):
+                    b = batches.setdefault((g, p), [])
+                    if sum(map(len, b)) + len(data) > 1400:
+                        g.send_bytes(b"".join(b), p)
+                        b.clear()
+                    b.append(data)
+        for (g, p), b in batches.items():
+            if b:
+                g.send_bytes(b"".join(b), p)
+        self._sync_signing()
+
+    def _on_sim(self, data: bytes, addr):
+        fast, rest = FastCodec.split(data)
+        if rest:
+            for msg in self.sim.parse(rest):
+                if msg.get_type() == "GPS_GLOBAL_ORIGIN":
+                    self.server.set_origin(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+        lpn = att = None
+        for msgid, fields in fast:
+            if msgid == ID_LPN:
+                lpn = fields
+            elif msgid == ID_ATT:
+                att = fields
+        if lpn is None or att is None or lpn[0] != att[0]:
+            return
+        t_us = lpn[0] * 1000
+        if t_us != self._last_t:
+            m = measurement_from_fields(lpn, att)
+            self._last_pwm = self.fs.step(m)
+            self.server.on_measurement(m)
+            self._last_t = t_us
+        # a repeated step (the simulator waiting, or held at step 0) gets the same
+        # answer with the current armed state, without stepping the stack again
+        self.sim.send_bytes(self.codec.actuators(t_us, self._last_pwm, self.fs.armed), addr)
+
+    def run(self):
+        """The sim link is served with a blocking receive (lockstep: the next sensor
+        step follows our answer at once); ground-station sockets are read and streams
+        sent after every step and at least every GCS_PERIOD_S of wall time."""
+        gcs_socks = {g.sock: g for g in self.gcs}
+        next_gcs = 0.0
+        while self.running:
+            got = self.sim.recv_raw(GCS_PERIOD_S)
+            if got is not None:
+                self._on_sim(*got)
+            now = time.monotonic()
+            if now >= next_gcs or (got and self.server.t_sim >= self.server._next_any):
+                next_gcs = now + GCS_PERIOD_S
+                r, _, _ = select.select(list(gcs_socks), [], [], 0)
+                for sock in r:
+                    link = gcs_socks[sock]
+                    for msg, addr in link.recv():
+                        self._dispatch(self.server.handle(msg, link, addr, now))
+                self._dispatch(self.server.poll(now))
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.cpu is not None:
+            os.sched_setaffinity(0, {args.cpu})
+        ap = Autopilot(args)
+    except (LinkError, ParamError, OSError, ValueError) as e:
+        print(f"uqh-autopilot: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+    def stop(*_):
+        ap.running = False
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    print(f"uqh-autopilot: sim {args.sim}, gcs {', '.join(g.url for g in ap.gcs)}", flush=True)
+    ap.run()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
