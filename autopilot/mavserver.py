@@ -46,6 +46,7 @@ DEFAULT_RATES = {
     mav.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
     mav.MAVLINK_MSG_ID_BATTERY_STATUS: 1.0,
     mav.MAVLINK_MSG_ID_GPS_RAW_INT: 1.0,
+    mav.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 10.0,   # "xt_est": the EKF prediction of Eq. 5
 }
 
 # messages that change the vehicle: refused unsigned when a signing key is set
@@ -281,8 +282,8 @@ class VehicleServer:
         R = mav
         if c == R.MAV_CMD_COMPONENT_ARM_DISARM:
             if m.param1 >= 0.5:
-                if self.meas is None:
-                    fs._text(SEV_WARNING, "Arm: no sensor data from the simulator yet")
+                if self.meas is None or self.origin is None:
+                    fs._text(SEV_WARNING, "Arm: waiting for sensor data and origin from the simulator")
                     return R.MAV_RESULT_TEMPORARILY_REJECTED
                 return R.MAV_RESULT_ACCEPTED if fs.arm() else R.MAV_RESULT_FAILED
             return R.MAV_RESULT_ACCEPTED if fs.disarm(force=int(m.param2) == FORCE_ARM_MAGIC) else R.MAV_RESULT_DENIED
@@ -399,6 +400,7 @@ class VehicleServer:
             mav.MAVLINK_MSG_ID_BATTERY_STATUS: self._battery,
             mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._autopilot_version,
             mav.MAVLINK_MSG_ID_GPS_RAW_INT: self._gps_raw,
+            mav.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: self._xtrack_est,
         }
 
     def _ms(self) -> int:
@@ -512,6 +514,12 @@ class VehicleServer:
         return mav.MAVLink_nav_controller_output_message(
             math.degrees(ph_d), math.degrees(-th_d), int(round(math.degrees(yaw_enu_to_ned(psi_d)))),
             int(round(target)), wp_dist, fs._z_d - m.z, fs.speed - math.hypot(m.vx, m.vy), xtrack)
+
+    def _xtrack_est(self):
+        f = self.fs.follower
+        if not f.legs:
+            return None
+        return mav.MAVLink_named_value_float_message(self._ms(), b"xt_est", f.eps_hat_path)
 
     def _home_position(self):
         if self.origin is None:

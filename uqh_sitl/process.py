@@ -122,7 +122,8 @@ class Simulator:
                 self.link.send_bytes(self._extras())
             if answer is None or (self.wait_armed and k == 0 and not answer[18] & ARMED):
                 if now - sent >= (0.05 if answer is not None else RESEND_S):
-                    self.link.send_bytes(dgram)
+                    # until the first answer, every datagram carries the origin too
+                    self.link.send_bytes((self._extras() if answer is None and k == 0 else b"") + dgram)
                     sent = now
                 continue
             pwm = answer[2:6]
@@ -134,9 +135,9 @@ class Simulator:
                 print(f"uqh-sitl: collision at t={t_next:.3f} s, ({s[0]:.2f}, {s[1]:.2f})", flush=True)
             self.collided |= hit
             if self.log and k % self.log_every == 0:
-                self.log.write(f"{t_next:.4f},{s[0]:.4f},{s[1]:.4f},{s[2]:.4f},{s[3]:.4f},{s[4]:.4f},{s[5]:.4f},"
-                               f"{s[6]:.5f},{s[7]:.5f},{s[8]:.5f},{pwm[0]:.5f},{pwm[1]:.5f},{pwm[2]:.5f},"
-                               f"{pwm[3]:.5f},{int(hit)}\n")
+                self.log.write(f"{t_next:.4f},{s[0]:.6f},{s[1]:.6f},{s[2]:.6f},{s[3]:.6f},{s[4]:.6f},{s[5]:.6f},"
+                               f"{s[6]:.6f},{s[7]:.6f},{s[8]:.6f},{pwm[0]:.6f},{pwm[1]:.6f},{pwm[2]:.6f},"
+                               f"{pwm[3]:.6f},{int(hit)}\n")
             if self.speed != math.inf:
                 if wall0 is None:
                     wall0 = now - t_next / self.speed

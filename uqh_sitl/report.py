@@ -8,6 +8,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from autopilot.geometry import Circle, inflate_obstacle
 
@@ -142,6 +143,16 @@ def write_report(res, out_dir, plots: bool = True) -> dict:
     tmp = out / ".summary.json.tmp"
     tmp.write_text(json.dumps(summary, indent=2) + "\n")
     os.replace(tmp, out / "summary.json")
+    # the geometry, so that `uqh-gcs plot DIR` can redraw the pictures
+    scn = res.scenario
+    geo = {"name": scn.name, "home": {"lat": scn.home[0], "lon": scn.home[1], "alt": scn.home[2]},
+           "start": list(scn.start), "altitude": scn.altitude, "speed": scn.speed,
+           "path": [list(p) for p in scn.path], "duration": scn.duration,
+           "obstacles": [{"circle": {"center": list(o.center), "radius": o.radius}} if isinstance(o, Circle)
+                         else {"polygon": [list(v) for v in o.vertices]} for o in scn.obstacles]}
+    tmp = out / ".scenario.yaml.tmp"
+    tmp.write_text(yaml.safe_dump(geo, sort_keys=False))
+    os.replace(tmp, out / "scenario.yaml")
     if plots:
         plot_report(res.scenario, np.array([r[:12] for r in res.rows], dtype=float).reshape(-1, 12),
                     out, margin=res.params["AVD_MARGIN"] if res.params is not None else 5.0,

@@ -116,7 +116,7 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
             leg = follower.legs[follower.k]
             res.truth_eps.append((t, leg.xtrack(s[0], s[1]), follower.k))
             res.pred.append((t, follower.eps_hat_path, follower.eps_hat_raw_path, follower.k))
-        if k % log_every == 0:
+        if (k + 1) % log_every == 0:   # rows at multiples of 1/log_hz, as the sim's truth log
             # before the mission leg is active, against the path's first leg
             leg = follower.legs[follower.k] if follower.legs else first_leg
             eps_true = leg.xtrack(x, y) if leg else 0.0
