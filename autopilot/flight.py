@@ -47,7 +47,7 @@ class FlightStack:
         self.landed = True
         self.home = (0.0, 0.0, 0.0)  # ENU where armed
         self.events: list[tuple] = []   # ("text", severity, str) | ("reached", seq) | ("current", seq)
-        self.speed = self.p["WPNAV_SPEED"]
+        self._speed_override = None   # DO_CHANGE_SPEED; otherwise WPNAV_SPEED (live)
         self.t = None
         self._next_guid = -math.inf
         self._m = None
@@ -146,10 +146,14 @@ class FlightStack:
         self._goto(x, y, alt, then=self._hold_here)
         return True
 
+    @property
+    def speed(self) -> float:
+        return self._speed_override if self._speed_override is not None else self.p["WPNAV_SPEED"]
+
     def set_speed(self, speed: float) -> bool:
         if not speed > 0:
             return False
-        self.speed = min(speed, 20.0)
+        self._speed_override = min(speed, 20.0)
         return True
 
     # -- setpoint generators --------------------------------------------------------
@@ -205,7 +209,7 @@ class FlightStack:
             self.events.append(("current", i))
             if it.command == DO_CHANGE_SPEED:
                 if it.param2 > 0:
-                    self.speed = it.param2
+                    self.set_speed(it.param2)
                 i += 1
                 continue
             break
@@ -272,6 +276,8 @@ class FlightStack:
 
     # -- the step ---------------------------------------------------------------------
     def step(self, m) -> tuple:
+        if self.t is None:
+            self.home = (m.x, m.y, m.z)   # home at the first fix, again when armed (ArduPilot)
         dt = 0.004 if self.t is None else max(m.t - self.t, 1e-6)
         self.t = m.t
         self._m = m

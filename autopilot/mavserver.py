@@ -153,10 +153,8 @@ class VehicleServer:
 
     def _home_item(self) -> Item:
         o = self.origin or GeoOrigin(0, 0, 0)
-        if self.fs.armed or self.fs.home != (0.0, 0.0, 0.0):
-            lat, lon = o.to_latlon(self.fs.home[0], self.fs.home[1])
-            return home_item(o, lat, lon, o.alt_m + self.fs.home[2])
-        return home_item(o)
+        lat, lon = o.to_latlon(self.fs.home[0], self.fs.home[1])
+        return home_item(o, lat, lon, o.alt_m + self.fs.home[2])
 
     def _apply(self, mission_type: int):
         if self.origin is None:
@@ -220,9 +218,11 @@ class VehicleServer:
         if self.fs.events or self.missions.events:
             self._next_any = -math.inf
         if t in ("COMMAND_LONG", "COMMAND_INT"):
-            res = self._command(m, t == "COMMAND_INT", reply)
-            if res is not None:
-                reply(self._ack(m.command, res, m))
+            after = []    # a requested message follows its COMMAND_ACK
+            res = self._command(m, t == "COMMAND_INT", after.append)
+            reply(self._ack(m.command, res, m))
+            for msg in after:
+                reply(msg)
         elif t.startswith("MISSION_") and t not in ("MISSION_SET_CURRENT",):
             out += [(link, pp, msg) for pp, msg in self.missions.handle(m, peer, now)]
         elif t == "MISSION_SET_CURRENT":

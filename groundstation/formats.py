@@ -189,19 +189,17 @@ def _read_wpl(p: Path, text: str) -> Plan:
         items.append(Item(len(items), frame, cmd, p1, p2, p3, p4, int(round(lat * 1e7)), int(round(lon * 1e7)),
                           alt, cur, auto, FENCE if is_fence else MISSION))
     if is_fence:
-        # line 0 is home (MAVProxy writes the return point or home first)
+        # a leading home line (some tools write one) is not a fence item
         fence = [it for it in items if it.command in FENCE_COMMANDS and it.command != 5000]
         return Plan([], renumber(fence, FENCE), home)
     return Plan(items, [], home)
 
 
-def wpl_text(items, home=None) -> str:
+def wpl_text(items) -> str:
+    """A mission (line 0 = home) or fence file (fence items only: MAVProxy's
+    `fence load` uploads every line it reads)."""
     lines = ["QGC WPL 110"]
     rows = list(items)
-    if rows and rows[0].mission_type == FENCE and home is not None:
-        # a home line first, as MAVProxy's fence files
-        o = GeoOrigin(*home)
-        rows = [home_item(o)] + rows
     for i, it in enumerate(rows):
         lines.append("\t".join([str(i), str(it.current), str(it.frame), str(it.command)] +
                                [_g(v) for v in (it.param1, it.param2, it.param3, it.param4)] +
@@ -246,7 +244,7 @@ def write_plan(plan: Plan, path, kind: str | None = None) -> None:
     if kind == "plan":
         text = json.dumps(plan_json(plan), indent=2) + "\n"
     elif kind == "wpl":
-        text = wpl_text(plan.mission if plan.mission else plan.fence, plan.home)
+        text = wpl_text(plan.mission if plan.mission else plan.fence)
     else:
         text = yaml.safe_dump(scenario_dict(plan), sort_keys=False)
     tmp = p.with_name(f".{p.name}.tmp")

@@ -1,0 +1,102 @@
+"""Helpers for integration tests: start uqh-autopilot and uqh-sitl on free loopback
+ports, always stop them (a context manager), and a raw pymavlink client."""
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from pymavlink import mavutil  # noqa: E402
+
+
+def free_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    p = s.getsockname()[1]
+    s.close()
+    return p
+
+
+class Sitl:
+    """uqh-autopilot (+ optionally uqh-sitl) on free ports; GCS link udpout to gcs_port."""
+
+    def __init__(self, storage, scenario="paper-2", speed="1", sim=True, extra_ap=(), extra_sim=(),
+                 gcs_ports=None):
+        self.sim_port = free_port()
+        self.gcs_ports = gcs_ports or [free_port()]
+        self.storage = str(storage)
+        self.scenario, self.speed = scenario, speed
+        self.extra_ap, self.extra_sim = list(extra_ap), list(extra_sim)
+        self.with_sim = sim
+        self.ap = self.sim = None
+
+    def start_autopilot(self):
+        gcs = []
+        for p in self.gcs_ports:
+            gcs += ["--gcs", f"udpout:127.0.0.1:{p}"]
+        self.ap = subprocess.Popen([sys.executable, "-m", "autopilot.process", "--sim",
+                                    f"udpin:127.0.0.1:{self.sim_port}", "--storage", self.storage,
+                                    *gcs, *self.extra_ap],
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+    def start_sim(self):
+        self.sim = subprocess.Popen([sys.executable, "-m", "uqh_sitl.process", "--autopilot",
+                                     f"udpout:127.0.0.1:{self.sim_port}", "--scenario", self.scenario,
+                                     "--speed", self.speed, *self.extra_sim],
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def __enter__(self):
+        self.start_autopilot()
+        if self.with_sim:
+            self.start_sim()
+        return self
+
+    def stop_autopilot(self):
+        if self.ap and self.ap.poll() is None:
+            self.ap.terminate()
+            try:
+                self.ap.wait(5)
+            except subprocess.TimeoutExpired:
+                self.ap.kill()
+
+    def __exit__(self, *exc):
+        for p in (self.ap, self.sim):
+            if p and p.poll() is None:
+                p.terminate()
+        for p in (self.ap, self.sim):
+            if p:
+                try:
+                    p.wait(5)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait(5)
+
+
+def connect(port: int, timeout: float = 15.0, **kw):
+    """A raw pymavlink client on udpin:127.0.0.1:port, after the vehicle's heartbeat."""
+    c = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190, **kw)
+    hb = c.wait_heartbeat(timeout=timeout)
+    assert hb is not None, "no heartbeat from the autopilot"
+    return c
+
+
+def recv(c, types, timeout=5.0, cond=None):
+    """The next message of `types` (satisfying cond), or None after timeout."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        m = c.recv_match(type=types, blocking=True, timeout=min(0.2, end - time.monotonic()))
+        if m is not None and (cond is None or cond(m)):
+            return m
+    return None
+
+
+def command(c, cmd, *params, timeout=3.0):
+    p = list(params) + [0.0] * (7 - len(params))
+    c.mav.command_long_send(1, 1, cmd, 0, *p)
+    ack = recv(c, "COMMAND_ACK", timeout, lambda m: m.command == cmd)
+    assert ack is not None, f"no COMMAND_ACK for {cmd}"
+    return ack.result
