@@ -123,23 +123,31 @@ class Autopilot:
         self.sim.send_bytes(self.codec.actuators(t_us, self._last_pwm, self.fs.armed), addr)
 
     def run(self):
-        """The sim link is served with a blocking receive (lockstep: the next sensor
-        step follows our answer at once); ground-station sockets are read and streams
-        sent after every step and at least every GCS_PERIOD_S of wall time."""
+        """One select over the sim and GCS sockets: the sim link is answered at once
+        (lockstep: the next sensor step follows our answer), ground-station messages
+        the moment they arrive; streams after every step and at least every
+        GCS_PERIOD_S of wall time."""
         gcs_socks = {g.sock: g for g in self.gcs}
-        next_gcs = 0.0
+        socks = [self.sim.sock] + list(gcs_socks)
+        sim_sock = self.sim.sock
+        next_poll = 0.0
         while self.running:
-            got = self.sim.recv_raw(GCS_PERIOD_S)
-            if got is not None:
-                self._on_sim(*got)
-            now = time.monotonic()
-            if now >= next_gcs or (got and self.server.t_sim >= self.server._next_any):
-                next_gcs = now + GCS_PERIOD_S
-                r, _, _ = select.select(list(gcs_socks), [], [], 0)
-                for sock in r:
+            r, _, _ = select.select(socks, [], [], GCS_PERIOD_S)
+            stepped = False
+            for sock in r:
+                if sock is sim_sock:
+                    got = self.sim.recv_raw(0.0)
+                    if got is not None:
+                        self._on_sim(*got)
+                        stepped = True
+                else:
                     link = gcs_socks[sock]
+                    now = time.monotonic()
                     for msg, addr in link.recv():
                         self._dispatch(self.server.handle(msg, link, addr, now))
+            now = time.monotonic()
+            if now >= next_poll or (stepped and self.server.t_sim >= self.server._next_any):
+                next_poll = now + GCS_PERIOD_S
                 self._dispatch(self.server.poll(now))
 
 

@@ -79,7 +79,7 @@ def cmd_download(args):
         g.close()
     h = (home.latitude * 1e-7, home.longitude * 1e-7, home.altitude * 1e-3) if home else \
         ((mission[0].lat, mission[0].lon, mission[0].z) if mission else (0.0, 0.0, 0.0))
-    plan = Plan(mission, fence, h)
+    plan = Plan(mission if args.what != "fence" else [], fence if args.what != "mission" else [], h)
     write_plan(plan, args.out)
     print(f"downloaded {max(len(mission) - 1, 0)} mission items, {len(fence)} fence items -> {args.out}")
     return EXIT_OK
@@ -251,6 +251,8 @@ def build_parser():
     p.add_argument("plan")
     p = add("download", cmd_download, "download mission and fence to a .plan, .waypoints/.txt (WPL) or .yaml file")
     p.add_argument("--out", required=True)
+    p.add_argument("--what", choices=["mission", "fence", "all"], default="all",
+                   help="what to write (a WPL file holds one: the mission, or the fence with --what fence)")
     p = add("clear", cmd_clear, "clear the mission and/or the fence")
     p.add_argument("--what", choices=["mission", "fence", "all"], default="all")
     add("arm", cmd_arm, "arm the motors")

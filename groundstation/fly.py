@@ -28,6 +28,7 @@ from .client import Gcs, GcsError, same_items
 from .formats import Plan, read_plan
 
 BODY_RADIUS_M = 0.2
+PIN_LOCKSTEP = True   # at --speed max, both children on one core (see uqh-autopilot --cpu)
 
 
 def free_udp_port() -> int:
@@ -127,14 +128,14 @@ def fly(plan: Plan, out: Path, speed: str = "max", seed: int = 0, connect: str |
     procs = Processes()
     tmp = tempfile.mkdtemp(prefix="uqh-fly-")
     gcs = None
+    cpu = []
     wall0 = time.perf_counter()
     try:
         if connect is None:
             p_sim, p_gcs = free_udp_port(), free_udp_port()
             gcs = Gcs(f"udpin:127.0.0.1:{p_gcs}", tlog=out / "flight.tlog")
-            cpu = []
             cores = sorted(os.sched_getaffinity(0))
-            if speed == "max" and len(cores) > 1:
+            if PIN_LOCKSTEP and speed == "max" and len(cores) > 1:
                 cpu = ["--cpu", str(cores[-1])]   # lockstep pair on one core, the GCS elsewhere
             py = sys.executable
             procs.start([py, "-m", "autopilot.process", "--sim", f"udpin:127.0.0.1:{p_sim}",
@@ -172,7 +173,13 @@ def fly(plan: Plan, out: Path, speed: str = "max", seed: int = 0, connect: str |
             gcs.pump(0.1)
         gcs.set_mode("AUTO")
         gcs.check(mav.MAV_CMD_COMPONENT_ARM_DISARM, "arming", 1)
-        outcome = _follow(gcs, plan, scn, procs)
+        mine = os.sched_getaffinity(0)
+        if cpu and len(mine) > 1:   # keep this process off the lockstep core during the flight
+            os.sched_setaffinity(0, mine - {int(cpu[1])})
+        try:
+            outcome = _follow(gcs, plan, scn, procs)
+        finally:
+            os.sched_setaffinity(0, mine)
     finally:
         procs.stop()
         if gcs is not None:

@@ -155,8 +155,13 @@ def test_mavproxy_loads_files_gets_params_and_flies(tmp_path):
             # a guidance gain set through MAVProxy takes effect: Kc = 0 gives no correction
             mp.send("param set GD_KC 0")
             c = connect(p_test)
-            c.mav.param_request_read_send(1, 1, b"GD_KC", -1)
-            assert recv(c, "PARAM_VALUE", 5, lambda m: m.param_id == "GD_KC").param_value == 0.0
+            end = time.monotonic() + 10
+            while True:          # MAVProxy sends the PARAM_SET in its own time
+                c.mav.param_request_read_send(1, 1, b"GD_KC", -1)
+                v = recv(c, "PARAM_VALUE", 1, lambda m: m.param_id == "GD_KC")
+                if v is not None and v.param_value == 0.0:
+                    break
+                assert time.monotonic() < end, "GD_KC never became 0 on the vehicle"
             mp.send("mode GUIDED")
             mp.expect("DO_SET_MODE: ACCEPTED", 10)
             end = time.monotonic() + 20
