@@ -175,7 +175,8 @@ def test_mavproxy_loads_files_gets_params_and_flies(tmp_path):
             mp.send("mode AUTO")
             mp.expect("DO_SET_MODE: ACCEPTED", 10)
             # flying the leg for 6 s of sim time: with Kc = 0 it stays 14.6 m off the path
-            nav = recv(c, "NAV_CONTROLLER_OUTPUT", 30, lambda m: recv_alt(c) > 9)
+            # the follower on the leg (during the climb there is no leg, xtrack 0)
+            nav = recv(c, "NAV_CONTROLLER_OUTPUT", 30, lambda m: m.xtrack_error < -10)
             start_t = recv(c, "ATTITUDE", 5).time_boot_ms
             errs = []
             while True:
@@ -190,7 +191,3 @@ def test_mavproxy_loads_files_gets_params_and_flies(tmp_path):
         finally:
             mp.close()
 
-
-def recv_alt(c):
-    g = recv(c, "GLOBAL_POSITION_INT", 5)
-    return g.relative_alt / 1000.0 if g else 0.0
