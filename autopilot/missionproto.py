@@ -12,6 +12,7 @@ from .mavitems import Item
 
 TIMEOUT_S = 1.5
 RETRIES = 5
+MAX_ITEMS = 2000   # per mission type; larger uploads get MAV_MISSION_NO_SPACE
 
 ACCEPTED = mav.MAV_MISSION_ACCEPTED
 
@@ -60,6 +61,8 @@ class MissionServer:
             cur = self.rx.get(mt)
             if cur is not None and cur.peer != peer and now - cur.last < TIMEOUT_S * RETRIES:
                 return [(peer, ack(*src, mav.MAV_MISSION_DENIED, mt))]
+            if m.count > MAX_ITEMS:
+                return [(peer, ack(*src, mav.MAV_MISSION_NO_SPACE, mt))]
             if m.count == 0:
                 self.rx.pop(mt, None)
                 res, _ = self.store.commit(mt, [])

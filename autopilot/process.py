@@ -6,7 +6,6 @@ the sensor messages.
 """
 from __future__ import annotations
 
-import argparse
 import hashlib
 import os
 import select
@@ -19,14 +18,11 @@ from .mavserver import Storage, VehicleServer
 from .params import ParamError, Params
 from .simlink import ID_ATT, ID_LPN, FastCodec, measurement_from_fields
 from .udplink import LinkError, UdpLink
+from .cliargs import EXIT_BAD_INPUT, OneLineParser
 
-EXIT_BAD_INPUT = 2
 GCS_PERIOD_S = 0.005
 
 
-class OneLineParser(argparse.ArgumentParser):
-    def error(self, message):
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
 
 
 def signing_key(text: str | None) -> bytes | None:

@@ -26,14 +26,12 @@ from autopilot.udplink import LinkError
 
 from .client import Gcs, GcsError, same_items
 from .formats import FormatError, Plan, read_plan, write_plan
+from autopilot.cliargs import OneLineParser
 
 EXIT_OK, EXIT_BAD, EXIT_NOT_REACHED = 0, 2, 3
 DEFAULT_CONNECT = "udpin:127.0.0.1:14550"
 
 
-class OneLineParser(argparse.ArgumentParser):
-    def error(self, message):
-        self.exit(EXIT_BAD, f"{self.prog}: error: {message}\n")
 
 
 def fail(msg: str) -> int:

@@ -3,7 +3,6 @@ ports, always stop them (a context manager), and a raw pymavlink client."""
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -13,12 +12,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 
-def free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
+from groundstation.fly import free_udp_port as free_port  # noqa: E402,F401
 
 
 class Sitl:
@@ -92,6 +86,20 @@ def recv(c, types, timeout=5.0, cond=None):
         if m is not None and (cond is None or cond(m)):
             return m
     return None
+
+
+def arm_and_take_off(c, alt_m: float, timeout: float = 30.0):
+    """GUIDED, arm (retried until the simulator's first fix), take off; returns the
+    GLOBAL_POSITION_INT that shows the altitude reached."""
+    assert command(c, 176, 1, 4) == 0                       # DO_SET_MODE GUIDED
+    end = time.monotonic() + 10
+    while command(c, 400, 1) != 0:                          # COMPONENT_ARM_DISARM
+        assert time.monotonic() < end, "arming refused for 10 s"
+        time.sleep(0.2)
+    assert command(c, 22, 0, 0, 0, 0, 0, 0, alt_m) == 0     # NAV_TAKEOFF
+    pos = recv(c, "GLOBAL_POSITION_INT", timeout, lambda m: m.relative_alt > 900 * alt_m)
+    assert pos is not None, f"did not climb to {alt_m} m"
+    return pos
 
 
 def command(c, cmd, *params, timeout=3.0):

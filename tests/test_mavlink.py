@@ -13,7 +13,7 @@ from autopilot.frames import GeoOrigin
 from autopilot.mavitems import FENCE, MISSION, Item, obstacles_fence_items, scenario_mission_items
 from autopilot.missionproto import Uploader
 from uqh_sitl.scenario import load_scenario
-from sitl import Sitl, command, connect, recv
+from sitl import Sitl, arm_and_take_off, command, connect, recv
 
 SCN = load_scenario("paper-2")
 ORIGIN = GeoOrigin(*SCN.home)
@@ -280,13 +280,7 @@ def test_garbage_and_random_messages_do_not_stop_the_vehicle(tmp_path):
     rng = random.Random(7)
     with Sitl(tmp_path, speed="2") as s:
         c = connect(s.gcs_ports[0])
-        assert command(c, mav.MAV_CMD_DO_SET_MODE, 1, 4) == 0
-        end = time.monotonic() + 10
-        while command(c, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) != 0:
-            assert time.monotonic() < end
-            time.sleep(0.2)
-        assert command(c, mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 8) == 0
-        assert recv(c, "GLOBAL_POSITION_INT", 20, lambda m: m.relative_alt > 7500) is not None
+        arm_and_take_off(c, 8)
         sock = c.port
         addr = next(iter(c.clients))        # the autopilot's address
         for _ in range(300):
@@ -377,13 +371,7 @@ def test_several_ground_stations_at_once(tmp_path):
 def test_guided_goto_and_land(tmp_path):
     with Sitl(tmp_path, speed="max", scenario="paper-1") as s:
         c = connect(s.gcs_ports[0])
-        assert command(c, mav.MAV_CMD_DO_SET_MODE, 1, 4) == 0
-        end = time.monotonic() + 10
-        while command(c, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) != 0:
-            assert time.monotonic() < end
-            time.sleep(0.2)
-        assert command(c, mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10) == 0
-        assert recv(c, "GLOBAL_POSITION_INT", 30, lambda m: m.relative_alt > 9500) is not None
+        arm_and_take_off(c, 10)
         lat, lon = ORIGIN.to_latlon(60, 60)
         c.mav.set_position_target_global_int_send(0, 1, 1, 6, 0b110111111000, int(lat * 1e7), int(lon * 1e7),
                                                   10, 0, 0, 0, 0, 0, 0, 0, 0)
@@ -395,3 +383,43 @@ def test_guided_goto_and_land(tmp_path):
         assert st is not None
         hb = recv(c, "HEARTBEAT", 5, lambda m: m.get_srcSystem() == 1)
         assert not hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED
+
+
+def test_too_many_items_is_no_space(tmp_path):
+    with Sitl(tmp_path, sim=False) as s:
+        c = connect(s.gcs_ports[0])
+        send_count(c, 5000)
+        assert recv(c, "MISSION_ACK", 3).type == mav.MAV_MISSION_NO_SPACE
+
+
+def test_simulator_holds_its_state_through_an_autopilot_restart(tmp_path):
+    with Sitl(tmp_path, speed="4") as s:
+        c = connect(s.gcs_ports[0])
+        before = arm_and_take_off(c, 5)
+        s.stop_autopilot()
+        c.close()
+        time.sleep(1.0)          # the simulator waits, re-sending its step
+        s.start_autopilot()
+        c = connect(s.gcs_ports[0])
+        after = recv(c, "LOCAL_POSITION_NED", 10)
+        # sim time and the vehicle's state went on from where they were, not from 0
+        assert after.time_boot_ms >= before.time_boot_ms
+        assert -after.z > 3.0
+        assert s.sim.poll() is None
+
+
+def test_setup_signing_turns_signing_on(tmp_path):
+    with Sitl(tmp_path, sim=False) as s:
+        c = connect(s.gcs_ports[0])
+        key = hashlib.sha256(b"set up over the link").digest()
+        c.mav.setup_signing_send(1, 1, list(key), 0)
+        assert recv(c, "STATUSTEXT", 3, lambda m: "signing on" in m.text) is not None
+        assert command(c, mav.MAV_CMD_DO_SET_MODE, 1, 4) == mav.MAV_RESULT_DENIED
+        c.setup_signing(key, sign_outgoing=True)
+        assert command(c, mav.MAV_CMD_DO_SET_MODE, 1, 4) == mav.MAV_RESULT_ACCEPTED
+        # the key survives a restart (--storage)
+        s.stop_autopilot()
+        c.close()
+        s.start_autopilot()
+        c = connect(s.gcs_ports[0])
+        assert command(c, mav.MAV_CMD_DO_SET_MODE, 1, 5) == mav.MAV_RESULT_DENIED

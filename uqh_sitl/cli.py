@@ -5,14 +5,11 @@ import argparse
 import sys
 import time
 
+from autopilot.cliargs import OneLineParser
+
 EXIT_OK, EXIT_BAD_INPUT, EXIT_NOT_REACHED = 0, 2, 3
 
 
-class OneLineParser(argparse.ArgumentParser):
-    """Bad flags end with one line naming the problem and exit code 2."""
-
-    def error(self, message):
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
 
 
 def fail(msg: str) -> int:

@@ -7,7 +7,6 @@ autopilot that starts late or restarts, holding the vehicle's state.
 """
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import signal
@@ -24,14 +23,12 @@ from .scenario import DEFAULT_HOME, ScenarioError, load_scenario
 from .sensors import Sensors, Wind
 from .vehicle import load_vehicle
 from .world import World
+from autopilot.cliargs import OneLineParser
 
 SIM_SYSID = 200        # the simulator's own system id (not the vehicle's)
 RESEND_S = 0.2
 
 
-class OneLineParser(argparse.ArgumentParser):
-    def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message}\n")
 
 
 def _floats(text, n, what):
