@@ -16,7 +16,7 @@ from .control import Controller
 from .mission import (DO_CHANGE_SPEED, NAV_LAND, NAV_LOITER_TIME, NAV_RETURN_TO_LAUNCH,
                       NAV_TAKEOFF, NAV_WAYPOINT, MissionItem)
 from .params import Params
-from .pathfollow import NO_PATH, DONE, PathFollower
+from .pathfollow import DONE, PathFollower
 
 # ArduCopter custom_mode numbers (DESIGN.md section 4)
 STABILIZE, AUTO, GUIDED, LOITER, RTL, LAND = 0, 3, 4, 5, 6, 9
@@ -377,8 +377,6 @@ class FlightStack:
         f.events.clear()
         if self.phase == FOLLOW and f.mode == DONE:
             self._after_follow()
-        elif f.mode == NO_PATH and self.phase == FOLLOW:
-            self._hold_here()
 
     # -- telemetry helpers --------------------------------------------------------------
     @property

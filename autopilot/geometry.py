@@ -207,24 +207,9 @@ class ConvexSet:
         proj = np.where(self.valid[None], proj, -np.inf)
         return (proj < -tol).all(axis=2)
 
-    def blocked_pairs(self, A, B, poly_idx, tol: float = TOL) -> np.ndarray:
-        """Separating-axis test for pairs: segment (A[k], B[k]) enters the interior of
-        polygon poly_idx[k]. A, B: (K, 2)."""
-        # Cheap first stage: segments that miss the polygon's bounding circle.
-        D = B - A
-        C = self.center[poly_idx]
-        L2 = np.einsum("kj,kj->k", D, D)
-        L2[L2 == 0.0] = 1.0
-        t = np.clip(np.einsum("kj,kj->k", C - A, D) / L2, 0.0, 1.0)
-        gap = np.hypot(*(A + t[:, None] * D - C).T)
-        near = gap < self.radius[poly_idx]
-        out = np.zeros(len(A), dtype=bool)
-        if near.any():
-            k = np.nonzero(near)[0]
-            out[k] = self._sat(A[k], B[k], poly_idx[k], tol)
-        return out
-
     def _sat(self, A, B, poly_idx, tol):
+        """Separating-axis test for pairs: segment (A[k], B[k]) enters the interior of
+        polygon poly_idx[k] (touching within tol does not count)."""
         V = self.V[poly_idx]                     # K, M, 2
         N = self.N[poly_idx]
         d = self.d[poly_idx]
@@ -291,12 +276,3 @@ class ConvexSet:
             near = self.N[z][m][depth <= depth.min() + 1e-6]
             ok &= ((D @ near.T) >= -1e-9).any(axis=1)
         return ok
-
-    def first_blocking(self, a, b, tol: float = TOL):
-        """Index of a polygon the segment a-b enters, or None."""
-        A = np.asarray([a], dtype=float)
-        B = np.asarray([b], dtype=float)
-        for k in range(len(self)):
-            if self.blocked_pairs(A, B, np.array([k]), tol)[0]:
-                return k
-        return None

@@ -5,7 +5,7 @@ time; autopilot -> sim: HIL_ACTUATOR_CONTROLS answering that step (time_usec), w
 SAFETY_ARMED in `mode` when armed. Sim time is an integer number of microseconds so
 that both ends, and the in-process runner, compute the same float seconds.
 
-`wire(meas)` applies the link's float32 rounding and frame conversions without
+`FastCodec` encodes and decodes the per-step messages; `wire(meas)` applies the link's float32 rounding and frame conversions without
 sockets, so `uqh-sitl run` in one process flies exactly what two processes fly.
 """
 from __future__ import annotations
@@ -20,31 +20,6 @@ from .measurement import Measurement
 ARMED = mav.MAV_MODE_FLAG_SAFETY_ARMED
 _F6 = struct.Struct("<6f")
 _F4 = struct.Struct("<4f")
-
-
-def t_of_us(t_us: int) -> float:
-    return t_us / 1e6
-
-
-def sensor_messages(s, t_us: int, noise_meas: Measurement):
-    """The sensor datagram's messages for the measurement of plant state at t_us."""
-    m = noise_meas
-    ms = t_us // 1000
-    x, y, z = enu_to_ned(m.x, m.y, m.z)
-    vx, vy, vz = enu_to_ned(m.vx, m.vy, m.vz)
-    r, p, yw = attitude_enu_to_ned(m.phi, m.theta, m.psi)
-    rr, pr, yr = rates_enu_to_ned(m.phi_rate, m.theta_rate, m.psi_rate)
-    return (mav.MAVLink_local_position_ned_message(ms, x, y, z, vx, vy, vz),
-            mav.MAVLink_attitude_message(ms, r, p, yw, rr, pr, yr))
-
-
-def measurement_from(lpn, att) -> Measurement:
-    """Decode the sensor messages of one step (ENU, the paper's angles)."""
-    x, y, z = ned_to_enu(lpn.x, lpn.y, lpn.z)
-    vx, vy, vz = ned_to_enu(lpn.vx, lpn.vy, lpn.vz)
-    phi, theta, psi = attitude_ned_to_enu(att.roll, att.pitch, att.yaw)
-    pr, tr, yr = rates_ned_to_enu(att.rollspeed, att.pitchspeed, att.yawspeed)
-    return Measurement(lpn.time_boot_ms / 1e3, x, y, z, vx, vy, vz, phi, theta, psi, pr, tr, yr)
 
 
 def wire(m: Measurement) -> Measurement:
@@ -67,13 +42,9 @@ def wire_pwm(pwm):
     return _F4.unpack(_F4.pack(*pwm))
 
 
-def actuator_message(t_us: int, pwm, armed: bool):
-    return mav.MAVLink_hil_actuator_controls_message(t_us, list(pwm) + [0.0] * 12,
-                                                     ARMED if armed else 0, 0)
-
-
 # -- the hot path: a struct codec for exactly the three per-step messages --------------
-# (pymavlink's generic objects cost ~40 us per exchange step; this ~10 us). Frames are
+# (a sensor step costs 3.5 us to encode and 3.7 us to decode, ~21 us through
+# pymavlink's message objects; measured here). Frames are
 # standard MAVLink 2 (trailing zeros trimmed, X.25 CRC with crc_extra), so any
 # MAVLink tool reads them; everything else on the link goes through pymavlink.
 ID_ATT, ID_LPN, ID_ACT = 30, 32, 93

@@ -109,26 +109,6 @@ class UdpLink:
             return []
         return [m for m in msgs if m.get_type() != "BAD_DATA"]
 
-    def recv_one(self, timeout: float):
-        """Block up to `timeout` s for one datagram -> [(message, peer)] (the hot path
-        of the lockstep link: no select, one system call when data is waiting)."""
-        self.sock.settimeout(timeout)
-        try:
-            data, addr = self.sock.recvfrom(65535)
-        except (TimeoutError, BlockingIOError, InterruptedError, OSError):
-            return []
-        finally:
-            self.sock.setblocking(False)
-        if addr not in self.peers:
-            self.peers.append(addr)
-        try:
-            msgs = self.mav.parse_buffer(data) or []
-        except Exception:
-            self.mav.buf = bytearray()
-            self.mav.buf_index = 0
-            return []
-        return [(m, addr) for m in msgs if m.get_type() != "BAD_DATA"]
-
     def pack(self, msg) -> bytes:
         return msg.pack(self.mav)
 

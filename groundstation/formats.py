@@ -234,8 +234,9 @@ def scenario_dict(plan: Plan) -> dict:
         elif cmd == FENCE_EXC_CIRCLE:
             c = o.to_enu(group[0].lat, group[0].lon)
             obstacles.append({"circle": {"center": [round(c[0], 3), round(c[1], 3)], "radius": group[0].param1}})
+    # home is where the vehicle is: the start of the scenario
     return {"name": "downloaded", "home": {"lat": plan.home[0], "lon": plan.home[1], "alt": plan.home[2]},
-            "start": path[0], "altitude": alt, "speed": speed, "path": path, "obstacles": obstacles}
+            "start": [0.0, 0.0], "altitude": alt, "speed": speed, "path": path, "obstacles": obstacles}
 
 
 def write_plan(plan: Plan, path, kind: str | None = None) -> None:

@@ -87,7 +87,7 @@ PLAN = {
             {"type": "SimpleItem", "autoContinue": True, "command": 22, "doJumpId": 1, "frame": 3,
              "params": [0, 0, 0, None, *O.to_latlon(5, 20), 10], "AMSLAltAboveTerrain": None, "Altitude": 10, "AltitudeMode": 1},
             {"type": "SimpleItem", "autoContinue": True, "command": 16, "doJumpId": 2, "frame": 3,
-             "params": [0, 3, 0, None, *O.to_latlon(100, 60), 10], "AMSLAltAboveTerrain": None, "Altitude": 10, "AltitudeMode": 1},
+             "params": [0, 3, 0, None, *O.to_latlon(100, 40), 10], "AMSLAltAboveTerrain": None, "Altitude": 10, "AltitudeMode": 1},
             {"type": "SimpleItem", "autoContinue": True, "command": 178, "doJumpId": 3, "frame": 2,
              "params": [1, 8, -1, 0, 0, 0, 0], "AMSLAltAboveTerrain": None, "Altitude": 0, "AltitudeMode": 1},
             {"type": "SimpleItem", "autoContinue": True, "command": 16, "doJumpId": 4, "frame": 3,
@@ -154,6 +154,20 @@ def test_plan_and_wpl_upload_download_round_trips(tmp_path):
         assert gcs("upload", str(fw), "--connect", url).returncode == 0
         assert gcs("download", "--out", str(tmp_path / "f2.waypoints"), "--what", "fence", "--connect", url).returncode == 0
         assert (tmp_path / "f2.waypoints").read_text().splitlines() == fl
+        # a scenario YAML download loads back as a scenario with the same path
+        assert gcs("upload", str(f), "--connect", url).returncode == 0
+        assert gcs("download", "--out", str(tmp_path / "back.yaml"), "--connect", url).returncode == 0
+        from uqh_sitl.scenario import load_scenario
+        back_scn = load_scenario(tmp_path / "back.yaml")
+        # ENU about the vehicle's home, which is the start (5, 20) of paper-1
+        assert [tuple(round(v, 1) for v in p_) for p_ in back_scn.path] == [(95.0, 20.0), (245.0, 130.0)]
+        assert back_scn.start == (0.0, 0.0)
+        assert len(back_scn.obstacles) == 2 and back_scn.altitude == 12
+        # clear
+        assert gcs("clear", "--what", "fence", "--connect", url).returncode == 0
+        assert gcs("download", "--out", str(tmp_path / "none.plan"), "--connect", url).returncode == 0
+        cleared = json.loads((tmp_path / "none.plan").read_text())
+        assert cleared["geoFence"]["polygons"] == [] and len(cleared["mission"]["items"]) == 5
         # commands, params
         p = gcs("param", "get", "GD_KC", "--connect", url)
         assert p.returncode == 0 and p.stdout.split() == ["GD_KC", "1"]
@@ -201,3 +215,42 @@ def test_no_vehicle_and_bad_fly_input(tmp_path):
     # nothing left running
     ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
     assert str(tmp_path) not in ps
+
+
+def test_vehicle_commands(tmp_path):
+    port = free_port()
+    with Sitl(tmp_path / "st", scenario="paper-1", speed="4", gcs_ports=[port]):
+        url = f"udpin:127.0.0.1:{port}"
+        one_line_error(gcs("start", "--connect", url, "--timeout", "20"), "mission start")   # no mission
+        assert gcs("mode", "GUIDED", "--connect", url).returncode == 0
+        for _ in range(20):           # until the simulator's first fix
+            p = gcs("arm", "--connect", url)
+            if p.returncode == 0:
+                break
+        assert p.returncode == 0 and "armed" in p.stdout
+        assert gcs("takeoff", "6", "--connect", url).returncode == 0
+        one_line_error(gcs("disarm", "--connect", url), "disarming refused")   # in the air
+        p = gcs("watch", "--duration", "3", "--connect", url)
+        assert "ARMED" in p.stdout
+        assert gcs("rtl", "--connect", url).returncode == 0
+        assert gcs("land", "--connect", url).returncode == 0
+        assert gcs("disarm", "--force", "--connect", url).returncode == 0
+
+
+def test_fly_stops_its_processes_on_ctrl_c(tmp_path):
+    import signal
+    p = subprocess.Popen([sys.executable, "-m", "groundstation.cli", "fly", "--speed", "1", "--out",
+                          str(tmp_path / "o")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        end = time.monotonic() + 60
+        line = ""
+        while "progress" not in line:           # flying
+            assert time.monotonic() < end and p.poll() is None
+            line = p.stderr.readline()
+        p.send_signal(signal.SIGINT)
+        assert p.wait(30) == 130
+    finally:
+        if p.poll() is None:
+            p.kill()
+    ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
+    assert "uqh-fly-" not in ps                 # the children's storage folder names them

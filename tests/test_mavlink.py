@@ -378,6 +378,12 @@ def test_guided_goto_and_land(tmp_path):
         p = recv(c, "LOCAL_POSITION_NED", 60, lambda m: math.hypot(m.x - 60, m.y - 60) < 2 and
                  math.hypot(m.vx, m.vy) < 0.5)
         assert p is not None
+        # and a local NED target
+        c.mav.set_position_target_local_ned_send(0, 1, 1, mav.MAV_FRAME_LOCAL_NED, 0b110111111000,
+                                                 40.0, 70.0, -10.0, 0, 0, 0, 0, 0, 0, 0, 0)
+        p = recv(c, "LOCAL_POSITION_NED", 60, lambda m: math.hypot(m.x - 40, m.y - 70) < 2 and
+                 math.hypot(m.vx, m.vy) < 0.5)
+        assert p is not None and abs(p.z + 10) < 1.0
         assert command(c, mav.MAV_CMD_NAV_LAND) == 0
         st = recv(c, "EXTENDED_SYS_STATE", 60, lambda m: m.landed_state == mav.MAV_LANDED_STATE_ON_GROUND)
         assert st is not None

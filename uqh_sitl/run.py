@@ -42,7 +42,6 @@ class RunResult:
     pred: list = field(default_factory=list)   # (t, eps_hat_ekf, eps_hat_raw) on the mission leg
     truth_eps: list = field(default_factory=list)  # (t, eps) true, at the guidance rate
     params: Params | None = None
-    route_log: list = field(default_factory=list)
 
 
 def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
