@@ -59,6 +59,7 @@ class FlightStack:
         self._climb_to = 0.0
         self._after_follow = None
         self._wp_seqs: list[int] = []
+        self._wp_alts: list[float] = []
         self._loiter_until = None
         self._landed_since = None
         self.no_path = False
@@ -184,6 +185,7 @@ class FlightStack:
         self.follower.start([(x, y)], m.x, m.y)
         self.phase = FOLLOW
         self._wp_seqs = []
+        self._wp_alts = []
         self._after_follow = lambda: (self._enter_hold(*self.follower.end_point, alt), then())
         self._next_guid = -math.inf
 
@@ -226,7 +228,7 @@ class FlightStack:
             if self.landed:  # ArduPilot takes off for a mission that starts with a waypoint
                 self._climb(alt if alt > 1 else self.p["TKOFF_ALT"], then=lambda: self._start_item(i))
                 return
-            pts, radii, seqs = [], [], []
+            pts, radii, seqs, alts = [], [], [], []
             j = i
             while j < len(self.mission) and self.mission[j].command in (NAV_WAYPOINT, DO_CHANGE_SPEED):
                 w = self.mission[j]
@@ -234,14 +236,16 @@ class FlightStack:
                     pts.append((w.x if w.has_position else m.x, w.y if w.has_position else m.y))
                     radii.append(w.param2)
                     seqs.append(j)
-                    if not math.isnan(w.alt):
-                        self._alt = w.alt
+                    alts.append(w.alt)
                 j += 1
-            self._alt = alt
             if len(pts) == 1:
                 seqs = [None] + seqs
+                alts = [math.nan] + alts
             self._wp_seqs = seqs
+            self._wp_alts = alts
             self.follower.start(pts, m.x, m.y, radii)
+            self._alt = alt
+            self._target_alt(self.follower.k + 1)
             self._mark_joined()
             self.phase = FOLLOW
             self._next_guid = -math.inf
@@ -261,6 +265,11 @@ class FlightStack:
                        then=self._enter_descend)
         else:
             self._item_done(i)
+
+    def _target_alt(self, point: int) -> None:
+        """Fly at the altitude of the waypoint flown to (NaN: keep)."""
+        if point < len(self._wp_alts) and not math.isnan(self._wp_alts[point]):
+            self._alt = self._wp_alts[point]
 
     def _mark_joined(self) -> None:
         """The target is the end of the joined leg; earlier waypoints are not flown back to."""
@@ -299,7 +308,16 @@ class FlightStack:
                 ax, ay = self.ctrl.cruise_accel(dt, min(self.speed, self.follower.speed_limit(m.x, m.y)),
                                                 self._psi_d, m.vx, m.vy, m.psi)
                 theta_d, phi_d = self.ctrl.attitude_targets(ax, ay)
-                self._z_d = self._alt
+                # a new leg altitude is approached at the climb rate: a step would ask the
+                # height PID for more thrust than the rotors have, leaving none for tilt
+                rate = p["TKOFF_SPEED"]
+                dz = self._alt - self._z_d
+                step = rate * dt
+                if abs(dz) > step:
+                    self._z_d += step if dz > 0 else -step
+                    vz_d = rate if dz > 0 else -rate
+                else:
+                    self._z_d = self._alt
         if self.phase == IDLE:
             # armed on the ground: rotors at idle
             self.ctrl.reset()
@@ -359,6 +377,7 @@ class FlightStack:
         for kind, data in f.events:
             if kind == "reached":
                 seqs = self._wp_seqs
+                self._target_alt(data + 1)
                 if data < len(seqs) and seqs[data] is not None:
                     self.events.append(("reached", seqs[data]))
                     nxt = seqs[data + 1] if data + 1 < len(seqs) else None

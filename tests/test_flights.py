@@ -127,3 +127,30 @@ def test_walled_in_goal_is_no_path():
     assert s["outcome"] == "no_path" and not s["collided"]
     assert any("no path" in e for e in s["events"])
     assert s["min_clearance_m"] > 4.0
+
+
+def test_each_leg_flies_at_its_waypoint_altitude():
+    from autopilot.flight import AUTO, FlightStack
+    from autopilot.mission import NAV_LAND, NAV_TAKEOFF, NAV_WAYPOINT, MissionItem
+    from autopilot.simlink import wire
+    from uqh_sitl.plant import Plant
+    from uqh_sitl.sensors import Sensors
+    from uqh_sitl.vehicle import load_vehicle
+    mission = [MissionItem(NAV_TAKEOFF, alt=10), MissionItem(NAV_WAYPOINT, 0, 0, 10),
+               MissionItem(NAV_WAYPOINT, 100, 0, 10), MissionItem(NAV_WAYPOINT, 200, 0, 20),
+               MissionItem(NAV_LAND, 200, 0, 0)]
+    fs = FlightStack(mission=mission)
+    plant, sensors = Plant(load_vehicle()), Sensors()
+    fs.step(wire(sensors.measure(plant.s, 0.0)))
+    fs.set_mode(AUTO)
+    fs.arm()
+    z_at = {}
+    for k in range(1, 250 * 40):
+        t = k * 4000 / 1e6
+        plant.step(fs.step(wire(sensors.measure(plant.s, t))), t + 0.004)
+        if 40 < plant.s[0] < 60:
+            z_at.setdefault("leg1", plant.s[2])
+        if plant.s[0] > 195:
+            z_at.setdefault("leg2", plant.s[2])
+            break
+    assert abs(z_at["leg1"] - 10) < 0.5 and abs(z_at["leg2"] - 20) < 1.0
