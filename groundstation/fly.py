@@ -42,14 +42,19 @@ def free_udp_port() -> int:
 class Processes:
     """The simulator and autopilot children; always stopped on exit."""
 
-    def __init__(self):
+    def __init__(self, folder):
+        self.folder = Path(folder)
         self.procs: list[subprocess.Popen] = []
         self.sim_lines: list[str] = []
 
     def start(self, args, name, capture=False):
+        # stderr to a file, not a pipe nobody reads: a child blocked on a full pipe
+        # would not even stop on SIGTERM
+        err = open(self.folder / f"{name}.err", "w")
         p = subprocess.Popen(args, stdin=subprocess.DEVNULL,
                              stdout=subprocess.PIPE if capture else subprocess.DEVNULL,
-                             stderr=subprocess.PIPE, text=True, start_new_session=True)
+                             stderr=err, text=True, start_new_session=True)
+        err.close()
         p.name = name
         self.procs.append(p)
         if capture:
@@ -63,7 +68,7 @@ class Processes:
     def check(self):
         for p in self.procs:
             if p.poll() is not None:
-                err = (p.stderr.read() or "").strip().splitlines()
+                err = (self.folder / f"{p.name}.err").read_text(errors="replace").strip().splitlines()
                 raise GcsError(f"{p.name} exited ({p.returncode}): {err[-1] if err else 'no message'}")
 
     def stop(self):
@@ -125,70 +130,78 @@ def fly(plan: Plan, out: Path, speed: str = "max", seed: int = 0, connect: str |
         connect_timeout: float = 20.0, scenario_path: str | None = None) -> dict:
     scn = plan.scenario
     out.mkdir(parents=True, exist_ok=True)
-    procs = Processes()
     tmp = tempfile.mkdtemp(prefix="uqh-fly-")
+    procs = Processes(tmp)
     gcs = None
-    cpu = []
     wall0 = time.perf_counter()
     try:
-        if connect is None:
-            p_sim, p_gcs = free_udp_port(), free_udp_port()
-            gcs = Gcs(f"udpin:127.0.0.1:{p_gcs}", tlog=out / "flight.tlog")
-            cores = sorted(os.sched_getaffinity(0))
-            if PIN_LOCKSTEP and speed == "max" and len(cores) > 1:
-                cpu = ["--cpu", str(cores[-1])]   # lockstep pair on one core, the GCS elsewhere
-            py = sys.executable
-            procs.start([py, "-m", "autopilot.process", "--sim", f"udpin:127.0.0.1:{p_sim}",
-                         "--gcs", f"udpout:127.0.0.1:{p_gcs}", "--storage", tmp] + cpu, "uqh-autopilot")
-            procs.start([py, "-m", "uqh_sitl.process", "--autopilot", f"udpout:127.0.0.1:{p_sim}",
-                         "--scenario", scenario_path, "--speed", speed, "--seed", str(seed),
-                         "--log", str(Path(tmp) / "truth.csv"), "--wait-armed"] + cpu, "uqh-sitl",
-                        capture=True)
-        else:
-            gcs = Gcs(connect, tlog=out / "flight.tlog")
-        end = time.monotonic() + connect_timeout
-        while True:
+        try:
+            cpu = []
+            if connect is None:
+                p_sim, p_gcs = free_udp_port(), free_udp_port()
+                gcs = Gcs(f"udpin:127.0.0.1:{p_gcs}", tlog=out / "flight.tlog")
+                cores = sorted(os.sched_getaffinity(0))
+                if PIN_LOCKSTEP and speed == "max" and len(cores) > 1:
+                    cpu = ["--cpu", str(cores[-1])]   # lockstep pair on one core, the GCS elsewhere
+                py = sys.executable
+                procs.start([py, "-m", "autopilot.process", "--sim", f"udpin:127.0.0.1:{p_sim}",
+                             "--gcs", f"udpout:127.0.0.1:{p_gcs}", "--storage", tmp] + cpu, "uqh-autopilot")
+                procs.start([py, "-m", "uqh_sitl.process", "--autopilot", f"udpout:127.0.0.1:{p_sim}",
+                             "--scenario", scenario_path, "--speed", speed, "--seed", str(seed),
+                             "--log", str(Path(tmp) / "truth.csv"), "--wait-armed"] + cpu, "uqh-sitl",
+                            capture=True)
+            else:
+                gcs = Gcs(connect, tlog=out / "flight.tlog")
+            _connect(gcs, procs, connect_timeout)
+            _prepare(gcs, plan, scn, procs)
+            mine = os.sched_getaffinity(0)
+            if cpu and len(mine) > 1:   # keep this process off the lockstep core during the flight
+                os.sched_setaffinity(0, mine - {int(cpu[1])})
             try:
-                gcs.connect(timeout=0.5)
-                break
-            except GcsError:
-                procs.check()
-                if time.monotonic() > end:
-                    raise GcsError(f"no vehicle heartbeat within {connect_timeout:g} s")
-        # mission and fence, verified by download
-        gcs.upload(plan.mission, MISSION)
-        gcs.upload(plan.fence, FENCE)
-        if not same_items(plan.mission, gcs.download(MISSION)) or not same_items(plan.fence, gcs.download(FENCE)):
-            raise GcsError("the vehicle's mission or fence differs from the one uploaded")
-        gcs.param_set("WPNAV_SPEED", scn.speed)
-        # sensor data flowing (the simulator holds t = 0 until armed)
-        # sensor data and the origin (GLOBAL_POSITION_INT needs both); the streams emit
-        # once while the simulator holds t = 0, so ask for it too
-        end = time.monotonic() + 20.0
-        while "GLOBAL_POSITION_INT" not in gcs.latest:
+                outcome = _follow(gcs, plan, scn, procs)
+            finally:
+                os.sched_setaffinity(0, mine)
+        finally:
+            procs.stop()
+            if gcs is not None:
+                gcs.close()
+        res = _result(plan, scn, gcs, outcome, Path(tmp) / "truth.csv" if connect is None else None,
+                      time.perf_counter() - wall0, procs.sim_lines)
+        return write_report(res, out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _connect(gcs: Gcs, procs, timeout: float) -> None:
+    end = time.monotonic() + timeout
+    while True:
+        try:
+            gcs.connect(timeout=0.5)
+            return
+        except GcsError:
             procs.check()
             if time.monotonic() > end:
-                raise GcsError("no position from the simulator within 20 s")
-            gcs.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, timeout=0.3, retries=1)
-            gcs.pump(0.1)
-        gcs.set_mode("AUTO")
-        gcs.check(mav.MAV_CMD_COMPONENT_ARM_DISARM, "arming", 1)
-        mine = os.sched_getaffinity(0)
-        if cpu and len(mine) > 1:   # keep this process off the lockstep core during the flight
-            os.sched_setaffinity(0, mine - {int(cpu[1])})
-        try:
-            outcome = _follow(gcs, plan, scn, procs)
-        finally:
-            os.sched_setaffinity(0, mine)
-    finally:
-        procs.stop()
-        if gcs is not None:
-            gcs.close()
-    wall = time.perf_counter() - wall0
-    res = _result(plan, scn, gcs, outcome, Path(tmp) / "truth.csv" if connect is None else None, wall,
-                  procs.sim_lines)
-    shutil.rmtree(tmp, ignore_errors=True)
-    return write_report(res, out)
+                raise GcsError(f"no vehicle heartbeat within {timeout:g} s") from None
+
+
+def _prepare(gcs: Gcs, plan: Plan, scn, procs) -> None:
+    """Mission and fence, verified by download; speed; AUTO and armed."""
+    gcs.upload(plan.mission, MISSION)
+    gcs.upload(plan.fence, FENCE)
+    if not same_items(plan.mission, gcs.download(MISSION)) or not same_items(plan.fence, gcs.download(FENCE)):
+        raise GcsError("the vehicle's mission or fence differs from the one uploaded")
+    gcs.param_set("WPNAV_SPEED", scn.speed)
+    # sensor data and the origin (GLOBAL_POSITION_INT needs both); the streams emit
+    # once while the simulator holds t = 0, so ask for it too
+    end = time.monotonic() + 20.0
+    while "GLOBAL_POSITION_INT" not in gcs.latest:
+        procs.check()
+        if time.monotonic() > end:
+            raise GcsError("no position from the simulator within 20 s")
+        gcs.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, timeout=0.3, retries=1)
+        gcs.pump(0.1)
+    gcs.set_mode("AUTO")
+    gcs.check(mav.MAV_CMD_COMPONENT_ARM_DISARM, "arming", 1)
 
 
 def _follow(gcs: Gcs, plan: Plan, scn, procs) -> str:
