@@ -21,7 +21,8 @@ import math
 import numpy as np
 
 from .frames import wrap_pi
-from .geometry import TOL, ConvexSet, convex_hull, inflate_convex, inflate_obstacle, segments_cross
+from .geometry import (TOL, ConvexSet, closest_on_segment, convex_hull, inflate_convex, inflate_obstacle,
+                       segments_cross)
 from .visgraph import VisibilityGraph
 
 
@@ -51,19 +52,10 @@ def clip_segment(ax, ay, bx, by, poly_N, poly_d, valid, tol=TOL):
 
 def _closest_on(p, poly):
     """Closest point to p on the boundary of a polygon, and its distance."""
-    best, bd = None, math.inf
     n = len(poly)
-    for i in range(n):
-        ax, ay = poly[i]
-        bx, by = poly[(i + 1) % n]
-        dx, dy = bx - ax, by - ay
-        L2 = dx * dx + dy * dy
-        t = min(max(((p[0] - ax) * dx + (p[1] - ay) * dy) / L2, 0.0), 1.0) if L2 else 0.0
-        q = (ax + t * dx, ay + t * dy)
-        d = math.dist(p, q)
-        if d < bd:
-            best, bd = q, d
-    return best, bd
+    q = min((closest_on_segment(p[0], p[1], *poly[i], *poly[(i + 1) % n]) for i in range(n)),
+            key=lambda c: math.dist(p, c))
+    return q, math.dist(p, q)
 
 
 def gap_bridges(zones, gap: float):

@@ -178,6 +178,7 @@ class FlightStack:
     def _goto(self, x, y, alt, then):
         m = self._m
         self._alt = alt
+        x, y = self.follower.safe_point(x, y)
         if math.hypot(x - m.x, y - m.y) < 2.0:
             self._enter_hold(x, y, alt)
             then()
@@ -305,7 +306,7 @@ class FlightStack:
                 self._psi_d = self.follower.update(m, m.t)
                 self._drain_follower()
             if self.phase == FOLLOW:
-                ax, ay = self.ctrl.cruise_accel(dt, min(self.speed, self.follower.speed_limit(m.x, m.y)),
+                ax, ay = self.ctrl.cruise_accel(dt, min(self.speed, self.follower.speed_limit(m.x, m.y, math.hypot(m.vx, m.vy))),
                                                 self._psi_d, m.vx, m.vy, m.psi)
                 theta_d, phi_d = self.ctrl.attitude_targets(ax, ay)
                 # a new leg altitude is approached at the climb rate: a step would ask the

@@ -60,11 +60,17 @@ def point_in_polygon(x: float, y: float, verts) -> bool:
     return inside
 
 
-def segment_point_distance(px, py, ax, ay, bx, by) -> float:
+def closest_on_segment(px, py, ax, ay, bx, by):
+    """The point of segment a-b closest to p."""
     dx, dy = bx - ax, by - ay
     L2 = dx * dx + dy * dy
     t = 0.0 if L2 == 0.0 else max(0.0, min(1.0, ((px - ax) * dx + (py - ay) * dy) / L2))
-    return math.hypot(px - ax - t * dx, py - ay - t * dy)
+    return ax + t * dx, ay + t * dy
+
+
+def segment_point_distance(px, py, ax, ay, bx, by) -> float:
+    qx, qy = closest_on_segment(px, py, ax, ay, bx, by)
+    return math.hypot(px - qx, py - qy)
 
 
 def polygon_boundary_distance(x, y, verts) -> float:

@@ -47,6 +47,9 @@ class MissionServer:
     def __init__(self, store):
         self.store = store
         self.rx: dict[int, _Receive] = {}
+        # the last finished upload per mission type: (peer, count, result); a repeat of
+        # its last item means our MISSION_ACK was lost, and gets it again
+        self.done: dict[int, tuple] = {}
         self.events: list[tuple[str, str]] = []   # ("text", ...) for STATUSTEXT
 
     def busy(self, mission_type: int) -> bool:
@@ -69,10 +72,14 @@ class MissionServer:
                 return [(peer, ack(*src, res, mt))]
             r = _Receive(peer, *src, int(m.count), mt, now)
             self.rx[mt] = r
+            self.done.pop(mt, None)
             out.append((peer, r.request()))
         elif t in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             r = self.rx.get(mt)
             if r is None or r.peer != peer:
+                last = self.done.get(mt)
+                if last is not None and last[0] == peer and m.seq == last[1] - 1:
+                    return [(peer, ack(*src, last[2], mt))]
                 return []
             if m.seq != len(r.items):      # duplicate or out of sequence: ask again
                 r.last = now
@@ -87,6 +94,7 @@ class MissionServer:
                 res, text = self.store.commit(mt, r.items)
                 if res != ACCEPTED:
                     self.events.append(("text", f"upload rejected: {text}"))
+                self.done[mt] = (peer, r.count, res)
                 out.append((peer, ack(r.sysid, r.compid, res, mt)))
         elif t == "MISSION_REQUEST_LIST":
             out.append((peer, mav.MAVLink_mission_count_message(*src, len(self.store.items_of(mt)), mt)))

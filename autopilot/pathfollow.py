@@ -13,6 +13,7 @@ import math
 from .avoidance import Avoider, clip_segment
 from .ekf import CrossTrackEKF
 from .frames import wrap_pi
+from .geometry import closest_on_segment
 from .guidance import (Leg, l1_heading, paper_heading, predict_xtrack, proportional_heading,
                        saturation)
 from .params import LAW_L1, LAW_PROP
@@ -35,6 +36,8 @@ class PathFollower:
         self.route_legs: list[Leg] = []
         self.route_lead: list[float] = []
         self.route_speed: list[float] = []
+        self.rejoin_is_end = False
+        self._after: list[float] = []
         self.rk = 0
         self.rejoin_k = 0
         self.track: Leg | None = None
@@ -59,16 +62,17 @@ class PathFollower:
         radii = list(radii) if radii is not None else [math.nan] * len(pts)
         if len(radii) < len(pts):
             radii = [math.nan] * (len(pts) - len(radii)) + radii
-        av = self.avoider
-        if av is not None and len(av) and self.p["AVD_ENABLE"]:
-            for i in range(1, len(pts)):
-                if av.inside(pts[i]):
-                    safe = self._nearest_safe(*pts[i])
-                    if safe is not None:
-                        self.events.append(("warn", f"waypoint {i} inside an obstacle zone: "
-                                                    "passing its nearest safe point"))
-                        pts[i] = safe
+        for i in range(1, len(pts)):
+            safe = self.safe_point(*pts[i])
+            if safe != pts[i]:
+                self.events.append(("warn", f"waypoint {i} inside an obstacle zone: "
+                                            "passing its nearest safe point"))
+                pts[i] = safe
         self.legs = [Leg(pts[i], pts[i + 1]) for i in range(len(pts) - 1)]
+        # remaining path length after each leg, for braking to a stop at the end
+        self._after = [0.0] * len(self.legs)
+        for i in range(len(self.legs) - 2, -1, -1):
+            self._after[i] = self._after[i + 1] + self.legs[i + 1].length
         self.radii = radii[1:]
         # join the leg ahead: the nearest leg, the later one on ties
         best, best_d = 0, math.inf
@@ -91,6 +95,13 @@ class PathFollower:
             self.mode = PATH
             self._set_track(self.legs[self.k])
         self._next_check = -math.inf
+
+    def safe_point(self, x: float, y: float):
+        """(x, y), or its nearest point outside every safety zone when inside one."""
+        av = self.avoider
+        if av is None or not len(av) or not self.p["AVD_ENABLE"] or not av.inside((x, y)):
+            return (x, y)
+        return self._nearest_safe(x, y) or (x, y)
 
     @property
     def end_point(self):
@@ -308,6 +319,8 @@ class PathFollower:
         self.route_lead = self._turn_leads(self.route_legs, self.legs[tk])
         self.rk = 0
         self.rejoin_k = tk
+        self.rejoin_is_end = past_end or (tk == len(self.legs) - 1 and
+                                          math.dist((tx, ty), (self.legs[-1].x1, self.legs[-1].y1)) < 1e-6)
         self.mode = AVOID
         self._set_track(self.route_legs[0])
         name = f"obstacle {z + 1}" if z is not None and z < len(av.obstacles) else "a narrow gap"
@@ -341,17 +354,32 @@ class PathFollower:
         self.route_speed = speeds
         return leads
 
-    def speed_limit(self, x: float, y: float) -> float:
-        """Speed allowed now: braking (WPNAV_ACCEL) to the corner speed of the next
-        route vertex, so sharp detour corners stay flyable; inf on the path."""
-        if self.mode != AVOID or self.rk >= len(self.route_legs):
+    def speed_limit(self, x: float, y: float, U: float = 0.0) -> float:
+        """Speed allowed now (braking at WPNAV_ACCEL): to a stop at the end of the path,
+        and on a detour to the corner speed of its next vertex, so sharp corners stay
+        flyable. The path is followed at full speed otherwise. The distances are
+        shortened by U / VEL_KP, the lag of the speed loop."""
+        a2 = 2.0 * self.p["WPNAV_ACCEL"]
+        lag = U / self.p["VEL_KP"] if self.p["VEL_KP"] > 0 else 0.0
+        if not self.legs or not self.active:
             return math.inf
-        rl = self.route_legs[self.rk]
-        vc = self.route_speed[self.rk]
-        if vc == math.inf:
-            return math.inf
-        d = max(rl.length - self.route_lead[self.rk] - rl.along(x, y), 0.0)
-        return math.sqrt(vc * vc + 2.0 * self.p["WPNAV_ACCEL"] * d)
+        leg = self.legs[self.k]
+        # to a stop: along the path, or through the detour when it ends at the path's end
+        if self.mode == AVOID and self.rk < len(self.route_legs):
+            rl = self.route_legs[self.rk]
+            to_end = max(rl.length - rl.along(x, y), 0.0) + sum(r.length for r in self.route_legs[self.rk + 1:])
+            if not self.rejoin_is_end:
+                to_end = math.inf
+        else:
+            to_end = max(leg.length - leg.along(x, y), 0.0) + self._after[self.k]
+        v = math.sqrt(a2 * max(to_end - lag, 0.0)) + 0.5 if to_end != math.inf else math.inf
+        if self.mode == AVOID and self.rk < len(self.route_legs):
+            vc = self.route_speed[self.rk]
+            if vc != math.inf:
+                rl = self.route_legs[self.rk]
+                d = max(rl.length - self.route_lead[self.rk] - rl.along(x, y) - lag, 0.0)
+                v = min(v, math.sqrt(vc * vc + a2 * d))
+        return v
 
     def _first_zone(self, P, T):
         av = self.avoider
@@ -374,13 +402,10 @@ class PathFollower:
             for i in range(n):
                 ax, ay = poly[i]
                 bx, by = poly[(i + 1) % n]
-                dx, dy = bx - ax, by - ay
-                L2 = dx * dx + dy * dy
-                t = min(max(((x - ax) * dx + (y - ay) * dy) / L2, 0.0), 1.0) if L2 else 0.0
-                ex, ey = ax + t * dx, ay + t * dy
-                # step 0.5 m outward from the edge
-                L = math.sqrt(L2) or 1.0
-                cands.append((ex + 0.5 * dy / L, ey - 0.5 * dx / L))
+                ex, ey = closest_on_segment(x, y, ax, ay, bx, by)
+                # step 0.5 m outward from the edge (CCW polygon: the outward normal)
+                L = math.hypot(bx - ax, by - ay) or 1.0
+                cands.append((ex + 0.5 * (by - ay) / L, ey - 0.5 * (bx - ax) / L))
         cands.sort(key=lambda c: math.hypot(c[0] - x, c[1] - y))
         for c in cands:
             if not av.inside(c):

@@ -154,3 +154,16 @@ def test_each_leg_flies_at_its_waypoint_altitude():
             z_at.setdefault("leg2", plant.s[2])
             break
     assert abs(z_at["leg1"] - 10) < 0.5 and abs(z_at["leg2"] - 20) < 1.0
+
+
+def test_goal_inside_a_safety_zone_is_passed_at_its_nearest_safe_point():
+    # the goal (200, 0) is 3 m from the square: inside its 5 m zone, outside the obstacle
+    scn = parse_scenario({"start": [0, 0], "path": [[0, 0], [200, 0]], "duration": 90,
+                          "obstacles": [{"polygon": [[203, -10], [223, -10], [223, 10], [203, 10]]}]})
+    res = run_scenario(scn)
+    s = summarize(res)
+    assert s["outcome"] == "goal_reached" and not s["collided"]
+    assert any("inside an obstacle zone" in e for e in s["events"])
+    last = res.rows[-1]
+    assert last[3] < 0.2 and abs(last[1] - 198.0) < 1.0 and abs(last[2]) < 1.0   # landed at the zone edge
+    assert s["min_clearance_m"] > 4.5

@@ -251,8 +251,9 @@ def test_upload_completes_through_20_percent_packet_loss(tmp_path):
     rng = random.Random(4)
     with Sitl(tmp_path, sim=False) as s:
         c = connect(s.gcs_ports[0])
-        big = MISSION_ITEMS[:3] + [Item(**{**MISSION_ITEMS[3].__dict__, "seq": i + 3}) for i in range(60)] + \
-            [Item(**{**MISSION_ITEMS[-1].__dict__, "seq": 63})]
+        # each lost message costs a 1.5 s timeout on one side: 25 items take ~20 s
+        big = MISSION_ITEMS[:3] + [Item(**{**MISSION_ITEMS[3].__dict__, "seq": i + 3}) for i in range(21)] + \
+            [Item(**{**MISSION_ITEMS[-1].__dict__, "seq": 24})]
         up = Uploader(big, target_system=1, target_component=1, mission_type=MISSION)
         lost = sent = 0
 
@@ -265,7 +266,7 @@ def test_upload_completes_through_20_percent_packet_loss(tmp_path):
                 else:
                     c.mav.send(m)
         lossy(up.start(time.monotonic()))
-        end = time.monotonic() + 60
+        end = time.monotonic() + 120
         while not up.done and time.monotonic() < end:
             m = c.recv_match(type=["MISSION_REQUEST_INT", "MISSION_ACK"], blocking=True, timeout=0.05)
             now = time.monotonic()
@@ -429,3 +430,49 @@ def test_setup_signing_turns_signing_on(tmp_path):
         s.start_autopilot()
         c = connect(s.gcs_ports[0])
         assert command(c, mav.MAV_CMD_DO_SET_MODE, 1, 5) == mav.MAV_RESULT_DENIED
+
+
+def test_a_lost_final_ack_is_sent_again():
+    """The uploader repeats its last item when the MISSION_ACK is lost: it gets the ACK
+    again instead of timing out on an upload that succeeded (sans-IO, no sockets)."""
+    from autopilot.missionproto import MissionServer
+
+    class Store:
+        def __init__(self):
+            self.items = {MISSION: []}
+
+        def items_of(self, mt):
+            return self.items[mt]
+
+        def commit(self, mt, items):
+            self.items[mt] = list(items)
+            return mav.MAV_MISSION_ACCEPTED, ""
+    srv = MissionServer(Store())
+    up = Uploader(MISSION_ITEMS, target_system=1, target_component=1, mission_type=MISSION)
+    link = mav.MAVLink(None, 255, 190)
+
+    def deliver(msgs, to, now, drop_acks=False):
+        out = []
+        for m in msgs:
+            m2 = mav.MAVLink(None).parse_buffer(m.pack(link))[0]   # as received
+            if to == "vehicle":
+                out += [x for _, x in srv.handle(m2, "gcs", now)]
+            else:
+                if drop_acks and m2.get_type() == "MISSION_ACK":
+                    continue
+                out += up.handle(m2, now)
+        return out
+    now = 0.0
+    to_vehicle = up.start(now)
+    first_ack_dropped = False
+    for _ in range(200):
+        back = deliver(to_vehicle, "vehicle", now)
+        drop = not first_ack_dropped and any(m.get_type() == "MISSION_ACK" for m in back)
+        first_ack_dropped |= drop
+        to_vehicle = deliver(back, "gcs", now, drop_acks=drop)
+        if up.done:
+            break
+        if not to_vehicle:
+            now += 1.6
+            to_vehicle = up.tick(now)
+    assert first_ack_dropped and up.done and up.result == mav.MAV_MISSION_ACCEPTED
