@@ -38,6 +38,7 @@ class FlightStack:
         self.follower = PathFollower(self.p)
         self.obstacles: list = []
         self._margin = None
+        self._pver = -1
         self.set_fence(obstacles)
         self.mission: list[MissionItem] = list(mission)
         self.seq = 0                 # current mission item
@@ -291,8 +292,10 @@ class FlightStack:
         dt = 0.004 if self.t is None else max(m.t - self.t, 1e-6)
         self.t = m.t
         self._m = m
-        if self._margin != (self.p["AVD_MARGIN"], self.p["AVD_GAP"]):
-            self.set_fence(self.obstacles)
+        if self.p.version != self._pver:      # zones follow a live AVD_MARGIN / AVD_GAP
+            self._pver = self.p.version
+            if self._margin != (self.p["AVD_MARGIN"], self.p["AVD_GAP"]):
+                self.set_fence(self.obstacles)
         if not self.armed:
             self.landed = True
             self.pwm = self.ctrl.step(dt, 0.0, 0.0, 0.0, 0.0, m.psi, m, armed=False)

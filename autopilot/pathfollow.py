@@ -38,6 +38,7 @@ class PathFollower:
         self.route_speed: list[float] = []
         self.rejoin_is_end = False
         self._after: list[float] = []
+        self._route_after: list[float] = []
         self.rk = 0
         self.rejoin_k = 0
         self.track: Leg | None = None
@@ -317,6 +318,7 @@ class PathFollower:
         if not self.route_legs:
             return
         self.route_lead = self._turn_leads(self.route_legs, self.legs[tk])
+        self._route_after = [sum(r.length for r in self.route_legs[i + 1:]) for i in range(len(self.route_legs))]
         self.rk = 0
         self.rejoin_k = tk
         self.rejoin_is_end = past_end or (tk == len(self.legs) - 1 and
@@ -367,7 +369,7 @@ class PathFollower:
         # to a stop: along the path, or through the detour when it ends at the path's end
         if self.mode == AVOID and self.rk < len(self.route_legs):
             rl = self.route_legs[self.rk]
-            to_end = max(rl.length - rl.along(x, y), 0.0) + sum(r.length for r in self.route_legs[self.rk + 1:])
+            to_end = max(rl.length - rl.along(x, y), 0.0) + self._route_after[self.rk]
             if not self.rejoin_is_end:
                 to_end = math.inf
         else:
