@@ -116,6 +116,8 @@ class FlightStack:
             self.follower.planner.configure(self._planner_cfg())
         self.guidance.configure(GuidanceConfig(
             rate_hz=p["GD_RATE_HZ"], climb_mps=p["TKOFF_SPEED"], land_mps=p["LAND_SPEED"] / 100.0,
+            up_mps=p["WPNAV_SPEED_UP"] / 100.0, dn_mps=p["WPNAV_SPEED_DN"] / 100.0,
+            accel_z_mps2=p["WPNAV_ACCEL_Z"] / 100.0,
             pos_kp=p["POS_KP"], accel_mps2=p["WPNAV_ACCEL"] / 100.0))
         self.nav.configure(NavConfig(cruise_mps=p["WPNAV_SPEED"] / 100.0, takeoff_alt_m=p["TKOFF_ALT"],
                                      rtl_alt_m=p["RTL_ALT"] / 100.0))

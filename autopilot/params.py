@@ -51,6 +51,12 @@ _SPECS = [
     ParamSpec("WPNAV_RADIUS", 200.0, float, "default waypoint acceptance radius (cm, as ArduCopter)", 5.0, 1000.0),
     ParamSpec("WPNAV_ACCEL", 300.0, float, "horizontal acceleration limit of the position hold and braking "
               "(cm/s/s, as ArduCopter)", 50.0, 500.0),
+    ParamSpec("WPNAV_SPEED_UP", 250.0, float, "climb rate limit on 3-D mission legs (cm/s, as ArduCopter)",
+              10.0, 1000.0),
+    ParamSpec("WPNAV_SPEED_DN", 150.0, float, "descent rate limit on 3-D mission legs (cm/s, as ArduCopter)",
+              10.0, 500.0),
+    ParamSpec("WPNAV_ACCEL_Z", 100.0, float, "vertical acceleration on 3-D mission legs (cm/s/s, as ArduCopter)",
+              20.0, 500.0),
     ParamSpec("TKOFF_ALT", 10.0, float, "default take-off altitude (m)", 1.0, 120.0),
     ParamSpec("TKOFF_SPEED", 2.5, float, "climb rate on take-off (m/s)", 0.2, 5.0),
     ParamSpec("LAND_SPEED", 100, int, "descent rate on landing (cm/s, as ArduCopter)", 30, 200),

@@ -116,9 +116,10 @@ def mix_by_min_max(m, uz, u_th, u_ph, u_ps):
     a = 0.25 * uz
     t = u_th / (2.0 * m.L)
     r = u_ph / (2.0 * m.L)
-    lim = max(min(a, umax - a), 0.0)
-    t = min(max(t, -lim), lim)
-    r = min(max(r, -lim), lim)
+    t = min(max(t, -0.5 * umax), 0.5 * umax)      # tilt first, within the rotors' range
+    r = min(max(r, -0.5 * umax), 0.5 * umax)
+    need = max(abs(t), abs(r))
+    a = min(max(a, need), umax - need)            # the collective makes room for it
     b = u_ps / (4.0 * m.Cm)
     b_hi = min(umax - (a + abs(t)), (a - abs(r)))
     b_lo = -min(a - abs(t), umax - (a + abs(r)))

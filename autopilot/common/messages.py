@@ -103,7 +103,8 @@ class FlyLeg(NavTarget):
     """Follow the leg (x0, y0) -> (x1, y1) with the paper's law at altitude z_m (NaN:
     keep). Done when the end is passed within radius_m (NaN: WPNAV_RADIUS) or the
     leg's end line is crossed; with stop_at_end the vehicle brakes to a stop there,
-    otherwise next_xy (the end of the following leg) is where it turns."""
+    otherwise next_xy (the end of the following leg) is where it turns, braking to
+    next_speed_mps (NaN: no change) before the waypoint when the next leg is slower."""
     x0_m: float
     y0_m: float
     x1_m: float
@@ -112,6 +113,7 @@ class FlyLeg(NavTarget):
     radius_m: float = math.nan
     stop_at_end: bool = True
     next_xy: tuple | None = None
+    next_speed_mps: float = math.nan   # the next leg's speed when lower: reached at the waypoint
 
 
 @dataclass(frozen=True, slots=True, eq=False)

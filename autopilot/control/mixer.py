@@ -1,5 +1,6 @@
-"""Mixing (docs/paper.md §1): Eq. 2 inverted, with priorities (thrust and tilt first,
-yaw gets what is left, as PX4's mixer), then Eq. 3 in steady state (u_i = Km uc_i)."""
+"""Mixing (docs/paper.md §1): Eq. 2 inverted, with priorities (roll and pitch first, the
+collective thrust moved to make room for them, yaw gets what is left, as ArduCopter's
+AP_MotorsMatrix and PX4's allocator), then Eq. 3 in steady state (u_i = Km uc_i)."""
 from __future__ import annotations
 
 
@@ -36,24 +37,29 @@ class Mixer:
         a = 0.25 * uz
         t = u_th / l2
         r = u_ph / l2
-        # tilt torques limited to what the collective leaves
-        room = umax - a
-        if not room < a:
-            room = a
-        lim = 0.0 if 0.0 > room else room
-        nlim = -lim
-        if nlim > t:
-            t = nlim
-        if lim < t:
-            t = lim
-        if nlim > r:
-            r = nlim
-        if lim < r:
-            r = lim
-        # yaw: u1,u2 get +b, u3,u4 get -b
-        b = u_ps / c4
+        # roll and pitch first (as ArduCopter's AP_MotorsMatrix and PX4's allocator): each
+        # pair's difference is limited only by the rotors' range (+-umax/2 about mid
+        # thrust), and the collective is moved to make room for it; the height loop's
+        # thrust gets what is left, so a saturated climb can never take the tilt away
+        half = 0.5 * umax
+        nhalf = -half
+        if nhalf > t:
+            t = nhalf
+        if half < t:
+            t = half
+        if nhalf > r:
+            r = nhalf
+        if half < r:
+            r = half
         at = abs(t)
         ar = abs(r)
+        need = ar if ar > at else at
+        if need > a:
+            a = need
+        if umax - need < a:
+            a = umax - need
+        # yaw: u1,u2 get +b, u3,u4 get -b
+        b = u_ps / c4
         p = umax - (a + at)
         q = a - ar
         b_hi = q if q < p else p

@@ -72,6 +72,7 @@ class LegFollower:
         self.radius = cfg.radius_m
         self.stop_at_end = True
         self.next_end = None               # where the next leg ends (its safe point), or None
+        self.next_speed = math.inf         # the next leg's speed when lower (m/s)
         self.mode = DONE
         self.route: LegRoute | None = None
         self.path: Path | None = None
@@ -126,10 +127,11 @@ class LegFollower:
         return pl.safe_point(x, y) or (x, y)
 
     def start(self, x0: float, y0: float, x1: float, y1: float, radius_m: float, stop_at_end: bool,
-              next_xy=None) -> None:
+              next_xy=None, next_speed_mps: float = math.nan) -> None:
         """Follow the leg (x0, y0) -> (x1, y1); an end inside a safety zone is moved to
         its nearest safe point. next_xy: where the next leg goes (turn anticipation),
-        when the leg does not stop at its end."""
+        when the leg does not stop at its end; next_speed_mps: that leg's speed, braked
+        to before the waypoint's corner when lower (NaN: unchanged)."""
         end = self.safe_point(x1, y1)
         if end != (x1, y1):
             self.events.append(SafePointUsed(x1, y1, end[0], end[1]))
@@ -152,6 +154,7 @@ class LegFollower:
         self.radius = self.cfg.radius_m if (math.isnan(radius_m) or radius_m <= 0.0) else radius_m
         self.stop_at_end = stop_at_end
         self.next_end = None
+        self.next_speed = next_speed_mps if next_speed_mps > 0.0 else math.inf   # (NaN > 0 is False)
         if not stop_at_end and next_xy is not None:
             self.next_end = self.safe_point(*next_xy)
         self.mode = PATH
@@ -250,7 +253,10 @@ class LegFollower:
                 kinds += list(ex.kinds[1:])
                 tags += etags
         zs = pl.zones if pl is not None else None
-        self.path = build_path(pts, kinds, tags, wp_index, self._corner_cfg(), zs, head=head)
+        ccfg = self._corner_cfg()
+        self.path = build_path(pts, kinds, tags, wp_index, ccfg, zs, head=head)
+        if self.next_speed != math.inf and self.exit is not None:
+            _cap_from_waypoint(self.path, self.next_speed, ccfg)
         self.k = 0
         self._set_track_piece(m)
 
@@ -406,6 +412,19 @@ class LegFollower:
         q = e.point_at(min(max(e.along(x, y), 0.0), e.length))
         return not zs.path_clear([(x, y), q], cfg.zone_cut_m + cfg.hyst_m, tuple(zs.inside((x, y))))
 
+    def remaining_m(self, x: float, y: float) -> float:
+        """Distance along the path being flown (detours included) from the vehicle's
+        closest point to the waypoint's passing point (m); inf while no path is planned.
+        The 3-D leg's height profile is flown against it (stage.py)."""
+        path = self.path
+        if path is None or self._need_plan or not path.elems:
+            return math.inf
+        k = self.k
+        e = path.elems[k]
+        s = path.S[k] + min(max(e.along(x, y), 0.0), e.length)
+        d = path.wp_S - s
+        return d if d > 0.0 else 0.0
+
     def speed_limit(self, x: float, y: float, U: float = 0.0) -> float:
         """Speed allowed now (braking at WPNAV_ACCEL to each slower corner arc and stop
         ahead, the end included), and in self.accel_ff the ramp's slope dU/dt (m/s^2,
@@ -451,6 +470,18 @@ class LegFollower:
             # dU/dt = -g U / (1 + g tau), -a U / (v + a tau)
             self.accel_ff = -ff * g * min(U, v + 1.0) / (1.0 + g * tau_b)
         return v
+
+def _cap_from_waypoint(path: Path, v: float, ccfg: CornerConfig) -> None:
+    """The next leg's speed v on the path from the waypoint's corner on (its arc and the
+    next leg's pieces), so that the braking profile reaches it before the corner."""
+    k0 = path.after_wp
+    if path.wp_arc is not None:
+        k0 = next((k for k, e in enumerate(path.elems) if e is path.wp_arc), k0)
+    for k in range(k0, len(path.elems)):
+        if path.cap[k] > v:
+            path.cap[k] = v
+    path.finish(ccfg.accel_mps2, ccfg.a_turn_mps2 / 0.8)
+
 
 def _straight(leg: Leg, x: float, y: float) -> LegRoute:
     """The route of a leg without zones: the leg, joined where the law meets it."""

@@ -32,7 +32,10 @@ Z_DECEL_MPS2 = 0.5          # a held height's setpoint slows down to its target 
 @dataclass(frozen=True, slots=True)
 class GuidanceConfig:
     rate_hz: float = 50.0       # GD_RATE_HZ: the follower and the EKF
-    climb_mps: float = 2.5      # TKOFF_SPEED: climbs, and a leg's new altitude
+    climb_mps: float = 2.5      # TKOFF_SPEED: climbs (take-off, holds)
+    up_mps: float = 2.5         # WPNAV_SPEED_UP: a 3-D leg's climb rate limit
+    dn_mps: float = 1.5         # WPNAV_SPEED_DN: ... and its descent rate limit
+    accel_z_mps2: float = 1.0   # WPNAV_ACCEL_Z: a 3-D leg's vertical acceleration
     land_mps: float = 1.0       # LAND_SPEED
     pos_kp: float = 0.6         # POS_KP: position hold, velocity per m of error
     accel_mps2: float = 3.0     # WPNAV_ACCEL: the hold's braking
@@ -49,6 +52,7 @@ class Guidance:
         self.target = None
         self.psi_d = 0.0
         self.z_d = 0.0
+        self.vz_d = 0.0                 # a 3-D leg's vertical rate setpoint (m/s)
         self.hold = (0.0, 0.0, 0.0)
         self.leg_z = math.nan
         self.leg_seq = 0                # counts mission legs (reports compare per leg)
@@ -139,24 +143,21 @@ class Guidance:
                 sp.speed_mps = min(speed_mps, v_lim)
                 # the ramp's slope while it is what limits (docs/paper.md §8)
                 sp.accel_fwd_mps2 = f.accel_ff if v_lim <= speed_mps else 0.0
-                # a new leg altitude is approached at the climb rate: a step would ask the
-                # height PID for more thrust than the rotors have, leaving none for tilt
                 z = self.leg_z
                 if not math.isnan(z):
-                    rate = cfg.climb_mps
-                    dz = z - self.z_d
-                    step = rate * dt
-                    if abs(dz) > step:
-                        self.z_d += step if dz > 0 else -step
-                        vz_d = rate if dz > 0 else -rate
-                    else:
-                        self.z_d = z
+                    vz_d, u_lim = self._leg_height(z, f.remaining_m(m.x, m.y), math.hypot(m.vx, m.vy), dt)
+                    if u_lim < sp.speed_mps:
+                        sp.speed_mps = u_lim
+                        sp.accel_fwd_mps2 = 0.0
+                else:
+                    self.vz_d = 0.0
                 sp.z_m = self.z_d
                 sp.vz_mps = vz_d
                 st.z_target_m = self.z_d
                 st.speed_target_mps = sp.speed_mps
                 return
-            self.z_d = self.hold[2]
+            # stopped at the leg's end: its altitude, approached as a hold approaches one
+            vz_d = self._ramp_z(self.hold[2], dt)
         elif isinstance(target, TakeOff):
             rate = cfg.climb_mps
             top = target.z_m
@@ -179,6 +180,43 @@ class Guidance:
         sp.vz_mps = vz_d
         st.z_target_m = self.z_d
         st.speed_target_mps = 0.0
+
+    def _leg_height(self, z1: float, d_rem: float, U: float, dt: float):
+        """The 3-D leg (docs/paper.md §9): the height setpoint flies the straight line
+        from where it is to the waypoint's altitude z1 over the d_rem metres still to fly
+        along the path, at the vertical rate the horizontal speed U gives on that line;
+        the rate is limited by WPNAV_SPEED_UP / _DN and by a stop at z1 at WPNAV_ACCEL_Z
+        (v = sqrt(2 a dz)), and changes at WPNAV_ACCEL_Z at most, so that the height loop
+        never asks for a thrust step. -> (vz_d, the horizontal speed that lets the
+        height arrive with the waypoint: U <= v_cap d_rem / |dz|)."""
+        cfg = self.cfg
+        dz = z1 - self.z_d
+        adz = abs(dz)
+        az = cfg.accel_z_mps2
+        v_cap = cfg.up_mps if dz > 0.0 else cfg.dn_mps
+        v_stop = math.sqrt(2.0 * az * adz)
+        if v_stop < v_cap:
+            v_cap = v_stop
+        if d_rem > 0.5 and d_rem != math.inf:
+            v_line = adz * U / d_rem
+            v_want = v_line if v_line < v_cap else v_cap
+        else:
+            v_want = v_cap          # at (or past) the waypoint, or no path yet: straight to z1
+        v_want = v_want if dz > 0.0 else -v_want
+        dv = v_want - self.vz_d
+        step = az * dt
+        self.vz_d += dv if abs(dv) <= step else (step if dv > 0.0 else -step)
+        z = self.z_d + self.vz_d * dt
+        if (z - z1) * dz >= 0.0:        # reached (never overshot by the setpoint)
+            z = z1
+            self.vz_d = 0.0
+        self.z_d = z
+        if adz < 0.05 or d_rem == math.inf:
+            return self.vz_d, math.inf
+        # the slowest the horizontal may go is walking pace: the height still converges
+        # at v_cap, and a vehicle that stops short never arrives
+        u = v_cap * d_rem / adz
+        return self.vz_d, (u if u > 0.5 else 0.5)
 
     def _ramp_z(self, z: float, dt: float) -> float:
         """Move the height setpoint to z at the climb rate, slowing down over the last
@@ -225,13 +263,15 @@ class Guidance:
         st = self.status
         if not self._running:
             self.psi_d = m.psi
+        if not isinstance(self.target, FlyLeg):
+            self.vz_d = 0.0             # a 3-D leg's rate carries on only from the leg before
         self.target = target
         st.done = None
         st.no_path = False
         if isinstance(target, FlyLeg):
             f = self.follower
             f.start(target.x0_m, target.y0_m, target.x1_m, target.y1_m, target.radius_m, target.stop_at_end,
-                    next_xy=target.next_xy)
+                    next_xy=target.next_xy, next_speed_mps=target.next_speed_mps)
             self.leg_z = target.z_m
             self._next_guid = -math.inf
             self.leg_seq += 1

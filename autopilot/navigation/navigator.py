@@ -731,15 +731,16 @@ class Navigator:
         self.landed = False
         self.target = TakeOff(m.x, m.y, z_m)
 
-    def fly_leg(self, start_xy, end_xy, z_m, radius_m, stop_at_end=True, next_xy=None) -> None:
-        m = self.m
+    def fly_leg(self, start_xy, end_xy, z_m, radius_m, stop_at_end=True, next_xy=None,
+                next_speed_mps=math.nan) -> None:
         if start_xy is None:
-            self._leg_from_here(end_xy[0], end_xy[1], z_m, radius_m, stop_at_end, next_xy)
+            self._leg_from_here(end_xy[0], end_xy[1], z_m, radius_m, stop_at_end, next_xy, next_speed_mps)
             return
         x0, y0 = start_xy
-        self.target = FlyLeg(x0, y0, end_xy[0], end_xy[1], z_m, radius_m, stop_at_end, next_xy)
+        self.target = FlyLeg(x0, y0, end_xy[0], end_xy[1], z_m, radius_m, stop_at_end, next_xy, next_speed_mps)
 
-    def _leg_from_here(self, x, y, z_m, radius_m=math.nan, stop_at_end=True, next_xy=None) -> None:
+    def _leg_from_here(self, x, y, z_m, radius_m=math.nan, stop_at_end=True, next_xy=None,
+                       next_speed_mps=math.nan) -> None:
         """A leg from where the vehicle is. Moving fast away from it (more than 60 deg
         off), the vehicle first brakes to a stop (ArduCopter starts its legs from the
         stopping point): turning back at speed on the leg would swing wide."""
@@ -750,9 +751,9 @@ class Navigator:
         if U > 2.0 and d > 1e-6 and (m.vx * dx + m.vy * dy) < 0.5 * U * d:
             brake = FlyVelocity(0.0, 0.0, 0.0, self.home[2] + GUIDED_MIN_ALT_M)
             self.target = brake
-            self._brake = (brake, (x, y, z_m, radius_m, stop_at_end, next_xy))
+            self._brake = (brake, (x, y, z_m, radius_m, stop_at_end, next_xy, next_speed_mps))
             return
-        self.target = FlyLeg(m.x, m.y, x, y, z_m, radius_m, stop_at_end, next_xy)
+        self.target = FlyLeg(m.x, m.y, x, y, z_m, radius_m, stop_at_end, next_xy, next_speed_mps)
 
     def go_to(self, x: float, y: float, z_m: float) -> bool:
         """Fly a leg from here to (x, y) (its nearest safe point when inside a zone) and

@@ -305,8 +305,24 @@ def _start_waypoint(nav, seq, it, i):
     nxt = seq.items[j] if j is not None else None
     cont = hold == 0 and nxt is not None and nxt.command in (NAV_WAYPOINT, NAV_SPLINE_WAYPOINT)
     nav.fly_leg(seq.prev_wp, (wx, wy), alt, it.param2, stop_at_end=not cont,
-                next_xy=(nxt.x, nxt.y) if cont and nxt.has_position else None)
+                next_xy=(nxt.x, nxt.y) if cont and nxt.has_position else None,
+                next_speed_mps=_next_leg_speed(nav, seq, i, j) if cont else math.nan)
     return True
+
+
+def _next_leg_speed(nav, seq, i: int, j: int) -> float:
+    """The speed the leg after item i will be flown at, when the DO_CHANGE_SPEED items
+    between it and the next NAV item j change it (NaN: unchanged): the leg into i brakes
+    to it before the waypoint, so that no leg is flown faster than its speed + 1 m/s."""
+    v = math.nan
+    for k in range(i + 1, j):
+        d = seq.items[k]
+        if d.command == DO_CHANGE_SPEED:
+            if d.param2 > 0 and math.isfinite(d.param2):
+                v = min(d.param2, nav.cfg.speed_max_mps)
+            elif d.param2 == -2:
+                v = nav.cfg.cruise_mps
+    return v
 
 
 def _verify_waypoint(nav, seq, it):
