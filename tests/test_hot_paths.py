@@ -124,7 +124,7 @@ def mix_by_min_max(m, uz, u_th, u_ph, u_ps):
     b_hi = min(umax - (a + abs(t)), (a - abs(r)))
     b_lo = -min(a - abs(t), umax - (a + abs(r)))
     b = min(max(b, b_lo), b_hi) if b_hi >= b_lo else 0.0
-    u = unmix(uz, 2.0 * m.L * t, 2.0 * m.L * r, 4.0 * m.Cm * b, m.L, m.Cm)
+    u = unmix(4.0 * a, 2.0 * m.L * t, 2.0 * m.L * r, 4.0 * m.Cm * b, m.L, m.Cm)
     k = 1.0 / umax
     return tuple(x * k for x in u)
 
