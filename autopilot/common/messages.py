@@ -114,6 +114,7 @@ class FlyLeg(NavTarget):
     stop_at_end: bool = True
     next_xy: tuple | None = None
     next_speed_mps: float = math.nan   # the next leg's speed when lower: reached at the waypoint
+    next_z_m: float = math.nan         # the next leg's end altitude (a steep next leg is entered slowly)
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -26,6 +26,8 @@ from ..common.messages import (COURSE, DONE, MOTORS_IDLE, MOTORS_OFF, MOTORS_RUN
 from .follower import LegFollower
 
 
+U_3D_MIN_MPS = 0.3         # the slowest a 3-D leg slows to for its height (a stop short never arrives)
+LEG_ALT_DONE_M = 0.5       # a leg that stops at its end is done once this close to its altitude
 Z_DECEL_MPS2 = 0.5          # a held height's setpoint slows down to its target at this rate (the height loop's integrator overshoots a faster stop)
 
 
@@ -129,9 +131,10 @@ class Guidance:
                 st.eps_hat_raw_m = f.eps_hat_raw_path
                 st.follow = f.mode
                 if f.mode == DONE:
-                    st.done = target
-                    st.end_xy = f.end_point
                     self.hold = (f.end_point[0], f.end_point[1], self.leg_z if not math.isnan(self.leg_z) else self.z_d)
+                    if not target.stop_at_end or self._at_leg_altitude(m):
+                        st.done = target
+                        st.end_xy = f.end_point
                 elif f.mode == NO_PATH:
                     st.no_path = True
                     self.hold = (m.x, m.y, self.z_d if self.z_d > 0.5 else m.z)
@@ -145,7 +148,11 @@ class Guidance:
                 sp.accel_fwd_mps2 = f.accel_ff if v_lim <= speed_mps else 0.0
                 z = self.leg_z
                 if not math.isnan(z):
-                    vz_d, u_lim = self._leg_height(z, f.remaining_m(m.x, m.y), math.hypot(m.vx, m.vy), dt)
+                    # a leg that stops is done within its acceptance radius: the height
+                    # arrives there
+                    d_rem = f.remaining_m(m.x, m.y) - (f.radius if target.stop_at_end else 0.0)
+                    vz_d, u_lim = self._leg_height(z, d_rem if d_rem > 0.0 else 0.0, math.hypot(m.vx, m.vy),
+                                                   sp.speed_mps, dt)
                     if u_lim < sp.speed_mps:
                         sp.speed_mps = u_lim
                         sp.accel_fwd_mps2 = 0.0
@@ -156,8 +163,12 @@ class Guidance:
                 st.z_target_m = self.z_d
                 st.speed_target_mps = sp.speed_mps
                 return
-            # stopped at the leg's end: its altitude, approached as a hold approaches one
+            # stopped at the leg's end: its altitude, approached as a hold approaches one;
+            # the leg is done once it is there (ArduCopter's 3-D destination)
             vz_d = self._ramp_z(self.hold[2], dt)
+            if st.done is None and f.mode == DONE and self._at_leg_altitude(m):
+                st.done = target
+                st.end_xy = f.end_point
         elif isinstance(target, TakeOff):
             rate = cfg.climb_mps
             top = target.z_m
@@ -181,28 +192,37 @@ class Guidance:
         st.z_target_m = self.z_d
         st.speed_target_mps = 0.0
 
-    def _leg_height(self, z1: float, d_rem: float, U: float, dt: float):
-        """The 3-D leg (docs/paper.md §9): the height setpoint flies the straight line
-        from where it is to the waypoint's altitude z1 over the d_rem metres still to fly
-        along the path, at the vertical rate the horizontal speed U gives on that line;
-        the rate is limited by WPNAV_SPEED_UP / _DN and by a stop at z1 at WPNAV_ACCEL_Z
-        (v = sqrt(2 a dz)), and changes at WPNAV_ACCEL_Z at most, so that the height loop
-        never asks for a thrust step. -> (vz_d, the horizontal speed that lets the
-        height arrive with the waypoint: U <= v_cap d_rem / |dz|)."""
+    def _leg_height(self, z1: float, d_rem: float, U: float, u_cmd: float, dt: float):
+        """The 3-D leg (docs/paper.md §9): the height setpoint flies to the waypoint's
+        altitude z1 so that it arrives with the vehicle, d_rem metres further along the
+        path. The rate is limited by WPNAV_SPEED_UP / _DN and by a stop at z1 at
+        WPNAV_ACCEL_Z (v = sqrt(2 a dz)) and changes at WPNAV_ACCEL_Z at most, so that
+        the height loop never asks for a thrust step. On a shallow leg the height follows
+        the straight line from where it is, at the rate the horizontal speed U gives on
+        it; on a steep one (the horizontal speed u_cmd would arrive first) the height
+        climbs or descends at its limit and the horizontal is slowed to the time the
+        height still needs. -> (vz_d, the horizontal speed allowed)."""
         cfg = self.cfg
         dz = z1 - self.z_d
         adz = abs(dz)
         az = cfg.accel_z_mps2
-        v_cap = cfg.up_mps if dz > 0.0 else cfg.dn_mps
+        up = dz > 0.0
+        v_cap = cfg.up_mps if up else cfg.dn_mps
         v_stop = math.sqrt(2.0 * az * adz)
         if v_stop < v_cap:
             v_cap = v_stop
-        if d_rem > 0.5 and d_rem != math.inf:
+        u_lim = math.inf
+        if adz >= 0.05 and d_rem != math.inf:
+            vz_along = self.vz_d if up else -self.vz_d
+            u_lim = d_rem / self._climb_time_s(adz, up, vz_along if vz_along > 0.0 else 0.0)
+            if u_lim < U_3D_MIN_MPS:
+                u_lim = U_3D_MIN_MPS          # walking pace: a stop short would never arrive
+        if u_lim < u_cmd or not d_rem > 0.5:
+            v_want = v_cap                     # steep (or at the waypoint): the height leads
+        else:
             v_line = adz * U / d_rem
             v_want = v_line if v_line < v_cap else v_cap
-        else:
-            v_want = v_cap          # at (or past) the waypoint, or no path yet: straight to z1
-        v_want = v_want if dz > 0.0 else -v_want
+        v_want = v_want if up else -v_want
         dv = v_want - self.vz_d
         step = az * dt
         self.vz_d += dv if abs(dv) <= step else (step if dv > 0.0 else -step)
@@ -211,12 +231,39 @@ class Guidance:
             z = z1
             self.vz_d = 0.0
         self.z_d = z
-        if adz < 0.05 or d_rem == math.inf:
-            return self.vz_d, math.inf
-        # the slowest the horizontal may go is walking pace: the height still converges
-        # at v_cap, and a vehicle that stops short never arrives
-        u = v_cap * d_rem / adz
-        return self.vz_d, (u if u > 0.5 else 0.5)
+        return self.vz_d, u_lim
+
+    def _next_leg_speed(self, target) -> float:
+        """The speed the next leg may be entered at (NaN: no limit): its own when lower
+        (next_speed_mps), and on a steep next leg the horizontal speed at which its climb
+        or descent, from rest at WPNAV_ACCEL_Z, arrives with it (_leg_height's limit)."""
+        v = target.next_speed_mps
+        z1, z2, nxy = target.z_m, target.next_z_m, target.next_xy
+        if nxy is None or math.isnan(z1) or math.isnan(z2):
+            return v
+        adz = abs(z2 - z1)
+        if adz < 0.5:
+            return v
+        L = math.hypot(nxy[0] - target.x1_m, nxy[1] - target.y1_m)
+        u = L / self._climb_time_s(adz, z2 > z1, 0.0)
+        u = u if u > U_3D_MIN_MPS else U_3D_MIN_MPS
+        return u if not v <= u else v        # (NaN v: u)
+
+    def _climb_time_s(self, adz: float, up: bool, vz_along: float) -> float:
+        """Time the height setpoint takes over adz metres (s): at the rate limit, with the
+        acceleration to it from vz_along and the stop at WPNAV_ACCEL_Z."""
+        cfg = self.cfg
+        az = cfg.accel_z_mps2
+        v = cfg.up_mps if up else cfg.dn_mps
+        v_peak = math.sqrt(az * adz + 0.5 * vz_along * vz_along)     # a triangle profile's peak
+        if v_peak < v:
+            v = v_peak
+        vz0 = vz_along if vz_along < v else v
+        return adz / v + (v - vz0) * (v - vz0) / (2.0 * az * v) + v / (2.0 * az)
+
+    def _at_leg_altitude(self, m) -> bool:
+        z = self.leg_z
+        return math.isnan(z) or abs(m.z - z) < LEG_ALT_DONE_M
 
     def _ramp_z(self, z: float, dt: float) -> float:
         """Move the height setpoint to z at the climb rate, slowing down over the last
@@ -271,7 +318,7 @@ class Guidance:
         if isinstance(target, FlyLeg):
             f = self.follower
             f.start(target.x0_m, target.y0_m, target.x1_m, target.y1_m, target.radius_m, target.stop_at_end,
-                    next_xy=target.next_xy, next_speed_mps=target.next_speed_mps)
+                    next_xy=target.next_xy, next_speed_mps=self._next_leg_speed(target))
             self.leg_z = target.z_m
             self._next_guid = -math.inf
             self.leg_seq += 1

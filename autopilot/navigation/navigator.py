@@ -732,15 +732,17 @@ class Navigator:
         self.target = TakeOff(m.x, m.y, z_m)
 
     def fly_leg(self, start_xy, end_xy, z_m, radius_m, stop_at_end=True, next_xy=None,
-                next_speed_mps=math.nan) -> None:
+                next_speed_mps=math.nan, next_z_m=math.nan) -> None:
         if start_xy is None:
-            self._leg_from_here(end_xy[0], end_xy[1], z_m, radius_m, stop_at_end, next_xy, next_speed_mps)
+            self._leg_from_here(end_xy[0], end_xy[1], z_m, radius_m, stop_at_end, next_xy, next_speed_mps,
+                                next_z_m)
             return
         x0, y0 = start_xy
-        self.target = FlyLeg(x0, y0, end_xy[0], end_xy[1], z_m, radius_m, stop_at_end, next_xy, next_speed_mps)
+        self.target = FlyLeg(x0, y0, end_xy[0], end_xy[1], z_m, radius_m, stop_at_end, next_xy, next_speed_mps,
+                             next_z_m)
 
     def _leg_from_here(self, x, y, z_m, radius_m=math.nan, stop_at_end=True, next_xy=None,
-                       next_speed_mps=math.nan) -> None:
+                       next_speed_mps=math.nan, next_z_m=math.nan) -> None:
         """A leg from where the vehicle is. Moving fast away from it (more than 60 deg
         off), the vehicle first brakes to a stop (ArduCopter starts its legs from the
         stopping point): turning back at speed on the leg would swing wide."""
@@ -751,9 +753,9 @@ class Navigator:
         if U > 2.0 and d > 1e-6 and (m.vx * dx + m.vy * dy) < 0.5 * U * d:
             brake = FlyVelocity(0.0, 0.0, 0.0, self.home[2] + GUIDED_MIN_ALT_M)
             self.target = brake
-            self._brake = (brake, (x, y, z_m, radius_m, stop_at_end, next_xy, next_speed_mps))
+            self._brake = (brake, (x, y, z_m, radius_m, stop_at_end, next_xy, next_speed_mps, next_z_m))
             return
-        self.target = FlyLeg(m.x, m.y, x, y, z_m, radius_m, stop_at_end, next_xy, next_speed_mps)
+        self.target = FlyLeg(m.x, m.y, x, y, z_m, radius_m, stop_at_end, next_xy, next_speed_mps, next_z_m)
 
     def go_to(self, x: float, y: float, z_m: float) -> bool:
         """Fly a leg from here to (x, y) (its nearest safe point when inside a zone) and

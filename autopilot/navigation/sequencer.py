@@ -306,7 +306,8 @@ def _start_waypoint(nav, seq, it, i):
     cont = hold == 0 and nxt is not None and nxt.command in (NAV_WAYPOINT, NAV_SPLINE_WAYPOINT)
     nav.fly_leg(seq.prev_wp, (wx, wy), alt, it.param2, stop_at_end=not cont,
                 next_xy=(nxt.x, nxt.y) if cont and nxt.has_position else None,
-                next_speed_mps=_next_leg_speed(nav, seq, i, j) if cont else math.nan)
+                next_speed_mps=_next_leg_speed(nav, seq, i, j) if cont else math.nan,
+                next_z_m=(nxt.alt if math.isfinite(nxt.alt) else alt) if cont else math.nan)
     return True
 
 
