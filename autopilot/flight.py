@@ -129,6 +129,9 @@ class FlightStack:
             yaw=fz("YAW"), pitch=fz("PIT"), roll=fz("ROL"), hgt_kp=p["HGT_KP"], hgt_ki=p["HGT_KI"],
             hgt_kd=p["HGT_KD"], hgt_imax_N=p["HGT_IMAX"], vel_kp=p["VEL_KP"], vel_ki=p["VEL_KI"],
             vel_lat_kp=p["VEL_LAT_KP"], angle_max_deg=p["ANGLE_MAX"] / 100.0,
+            # the height loop's bounds: 1 m/s above the fastest rate any stage asks for
+            hgt_climb_max_mps=max(p["WPNAV_SPEED_UP"] / 100.0, p["TKOFF_SPEED"]) + 1.0,
+            hgt_descent_max_mps=max(p["WPNAV_SPEED_DN"] / 100.0, p["TKOFF_SPEED"], p["LAND_SPEED"] / 100.0) + 1.0,
             airframe=Airframe(p["VEH_MASS"], p["VEH_ARM_L"], p["VEH_CM"], p["VEH_KM"], p["VEH_UC_MAX"])))
         if self._zones_key is not None and self._zones_key != self._zones_params():
             self.set_fence(self.obstacles)   # zones follow a live AVD_MARGIN / AVD_GAP / FENCE_MARGIN

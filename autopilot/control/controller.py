@@ -44,6 +44,9 @@ class ControlConfig:
     hgt_ki: float = 1.0
     hgt_kd: float = 5.6
     hgt_imax_N: float = 3.0
+    hgt_climb_max_mps: float = 3.5      # the height loop's own bounds (docs/paper.md §9): above
+    hgt_descent_max_mps: float = 3.5    # the rates guidance asks (WPNAV_SPEED_UP/_DN, TKOFF_SPEED)
+    hgt_accel_max_mps2: float = 4.9     # and 0.5 g of vertical acceleration
     vel_kp: float = 1.0
     vel_ki: float = 0.3
     vel_lat_kp: float = 3.0
@@ -57,7 +60,8 @@ class Controller:
         self.yaw = FuzzyPD(*_fz(cfg.yaw))
         self.pitch = FuzzyPD(*_fz(cfg.pitch))
         self.roll = FuzzyPD(*_fz(cfg.roll))
-        self.height = HeightPID(cfg.hgt_kp, cfg.hgt_ki, cfg.hgt_kd, cfg.hgt_imax_N, cfg.airframe.mass_kg)
+        self.height = HeightPID(cfg.hgt_kp, cfg.hgt_ki, cfg.hgt_kd, cfg.hgt_imax_N, cfg.airframe.mass_kg,
+                                cfg.hgt_climb_max_mps, cfg.hgt_descent_max_mps, cfg.hgt_accel_max_mps2)
         self.velocity = VelocityLoops(cfg.vel_kp, cfg.vel_ki, cfg.vel_lat_kp, math.radians(cfg.angle_max_deg))
         self.status = ControlStatus()
         self.configure(cfg)
@@ -68,7 +72,8 @@ class Controller:
         self.pitch.configure(*_fz(cfg.pitch))
         self.roll.configure(*_fz(cfg.roll))
         a = cfg.airframe
-        self.height.configure(cfg.hgt_kp, cfg.hgt_ki, cfg.hgt_kd, cfg.hgt_imax_N, a.mass_kg)
+        self.height.configure(cfg.hgt_kp, cfg.hgt_ki, cfg.hgt_kd, cfg.hgt_imax_N, a.mass_kg,
+                              cfg.hgt_climb_max_mps, cfg.hgt_descent_max_mps, cfg.hgt_accel_max_mps2)
         self.velocity.configure(cfg.vel_kp, cfg.vel_ki, cfg.vel_lat_kp, math.radians(cfg.angle_max_deg))
         self.mixer = Mixer(a.arm_m, a.cm_m, a.km_N, a.uc_max)
 
