@@ -66,7 +66,7 @@ def test_invalid_items_get_the_spec_error(item, err):
 def test_valid_corner_cases_are_accepted():
     ok = [wp(1, 10, 10, param2=math.nan, param4=math.nan),                  # NaN: default
           Item(2, 2, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH),                    # QGC's RTL: frame MISSION
-          wp(3, 10, 10, frame=2), wp(4, 10, 10, frame=11),                  # MISSION (AMSL), terrain
+          wp(3, 10, 10, frame=2), wp(4, 10, 10, frame=0),                   # MISSION, GLOBAL (AMSL)
           Item(5, 2, DO_JUMP, 1, -1), Item(6, 0, DO_CHANGE_SPEED, 1, -1),
           Item(7, 3, NAV_WAYPOINT, z=10.0)]                                 # lat = lon = 0: "here"
     assert validate_mission([H] + ok) == (mav.MAV_MISSION_ACCEPTED, "")

@@ -18,9 +18,9 @@ NAMES = {MISSION: "mission", FENCE: "fence", RALLY: "rally"}
 MAX_RALLY = 100          # more is NO_SPACE (ArduPilot: RALLY_TOTAL up to a few dozen)
 
 
-def _validate(mission_type: int, items):
+def _validate(mission_type: int, items, home_amsl_m=None):
     if mission_type == MISSION:
-        return validate_mission(items)
+        return validate_mission(items, home_amsl_m)
     if mission_type == FENCE:
         return validate_fence(items)
     return validate_rally(items)
@@ -57,7 +57,7 @@ class MissionStore:
             items = []     # only item 0 (home) means empty (ArduPilot, MAVSDK clear)
         if mission_type == RALLY and len(items) > MAX_RALLY:
             return mav.MAV_MISSION_NO_SPACE, f"{len(items)} rally points (at most {MAX_RALLY})"
-        res, text = _validate(mission_type, items)
+        res, text = _validate(mission_type, items, self._home_amsl_m())
         if res != ACCEPTED:
             return res, text
         items = [Item(**{**it.__dict__, "seq": i, "mission_type": mission_type}) for i, it in enumerate(items)]
@@ -68,6 +68,12 @@ class MissionStore:
         n = max(len(items) - 1, 0) if mission_type == MISSION else len(items)
         self.vs.emit(StatusText(f"{what} received: {n} items" if items else f"{what} cleared"))
         return ACCEPTED, ""
+
+    def _home_amsl_m(self):
+        """Home's altitude AMSL (None before the origin is known): absolute mission
+        altitudes below it are refused at upload."""
+        o = self.vs.origin
+        return None if o is None else o.alt_m + self.vs.flight.nav.home[2]
 
     def items_of(self, mission_type: int):
         if mission_type == MISSION:

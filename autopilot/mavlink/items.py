@@ -36,10 +36,14 @@ FRAME_GLOBAL, FRAME_MISSION, FRAME_REL = 0, 2, 3
 FRAME_GLOBAL_INT, FRAME_REL_INT = 5, 6
 FRAME_TERRAIN, FRAME_TERRAIN_INT = 10, 11
 GLOBAL_FRAMES = {FRAME_GLOBAL, FRAME_REL, FRAME_GLOBAL_INT, FRAME_REL_INT}
-# frames AP_Mission accepts for a command with a location: MISSION and GLOBAL* are
-# AMSL, RELATIVE_ALT* above home, TERRAIN_ALT* above the terrain (flat here: above home)
-LOCATION_FRAMES = GLOBAL_FRAMES | {FRAME_MISSION, FRAME_TERRAIN, FRAME_TERRAIN_INT}
+# frames uqh accepts for a command with a location (AP_Mission's, less terrain): MISSION
+# and GLOBAL(_INT) are AMSL, GLOBAL_RELATIVE_ALT(_INT) above home. GLOBAL_TERRAIN_ALT(_INT)
+# (above the terrain under the vehicle) needs a terrain model, which uqh has not: such an
+# item is refused at upload (UNSUPPORTED_FRAME) rather than flown as if it were above home.
+LOCATION_FRAMES = GLOBAL_FRAMES | {FRAME_MISSION}
+TERRAIN_FRAMES = {FRAME_TERRAIN, FRAME_TERRAIN_INT}
 ABSOLUTE_FRAMES = {FRAME_GLOBAL, FRAME_MISSION, FRAME_GLOBAL_INT}
+RELATIVE_FRAMES = {FRAME_REL, FRAME_REL_INT}
 N_FRAMES = 22                       # MAV_FRAME values 0..21
 
 FENCE_RETURN = 5000
@@ -51,6 +55,13 @@ RALLY_POINT = 5100
 LOCATION_COMMANDS = {NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME, NAV_LAND,
                      NAV_TAKEOFF, 30, 31, NAV_SPLINE_WAYPOINT, 92, DO_SET_HOME, DO_LAND_START, 191,
                      DO_SET_ROI, DO_SET_ROI_LOCATION, 84, 85, 94}
+# NAV commands whose altitude 0 means "keep" (ArduCopter's ModeAuto: loc_from_cmd's
+# default_loc for waypoints and splines, the current altitude for loiters and circles):
+# converted to the core's NaN, resolved by the sequencer when the item starts
+KEEP_ALT_COMMANDS = {NAV_WAYPOINT, NAV_SPLINE_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_LOITER_TURNS}
+# NAV commands whose altitude is a destination the vehicle flies to: never below the ground
+FLOWN_ALT_COMMANDS = KEEP_ALT_COMMANDS | {NAV_TAKEOFF}
+ALT_ZERO_M = 0.01       # AP_Mission stores whole centimetres: less than 1 cm is altitude 0
 # commands whose x/y are not latitude/longitude (AP_Mission's MISSION_ITEM exceptions)
 RAW_XY_COMMANDS = {203, 202, 42703, 1000}
 # every MAV_CMD of the dialect may stand in a mission, except the fence and rally ones
@@ -179,6 +190,9 @@ def _bad(v: float, ok) -> bool:
 
 
 def _check_location(it: Item, what: str) -> tuple[int, str] | None:
+    if it.frame in TERRAIN_FRAMES:
+        return (mav.MAV_MISSION_UNSUPPORTED_FRAME,
+                f"{what} {it.seq}: frame {it.frame} (terrain altitude) unsupported: no terrain model")
     if it.frame not in LOCATION_FRAMES:
         return mav.MAV_MISSION_UNSUPPORTED_FRAME, f"{what} {it.seq}: frame {it.frame} unsupported"
     if not -LAT_MAX <= it.x <= LAT_MAX:
@@ -190,8 +204,28 @@ def _check_location(it: Item, what: str) -> tuple[int, str] | None:
     return None
 
 
-def validate_mission_item(it: Item, n_items: int) -> tuple[int, str]:
-    """One item of a mission of n_items (item 0 = home included)."""
+def is_keep_alt(it: Item) -> bool:
+    """Altitude 0 in a NAV command that keeps the altitude (ArduCopter), in any frame."""
+    return it.command in KEEP_ALT_COMMANDS and abs(it.z) < ALT_ZERO_M
+
+
+def _below_ground(it: Item, home_amsl_m: float | None) -> str | None:
+    """Why a destination's altitude is below home (None: it is not, or cannot be told).
+    uqh's ground is flat at home's altitude: a target below it would be flown into the
+    ground, so the upload is refused and the GCS shows which item (docs/contract.md §4.5)."""
+    if it.command not in FLOWN_ALT_COMMANDS or math.isnan(it.z) or is_keep_alt(it):
+        return None
+    if it.frame in RELATIVE_FRAMES and it.z < 0:
+        return f"altitude {it.z:.2f} m is below home"
+    if it.frame in ABSOLUTE_FRAMES and home_amsl_m is not None and it.z < home_amsl_m and \
+            not (it.command == NAV_TAKEOFF and abs(it.z) < ALT_ZERO_M):
+        return f"altitude {it.z:.2f} m AMSL is {home_amsl_m - it.z:.2f} m below home ({home_amsl_m:.2f} m AMSL)"
+    return None
+
+
+def validate_mission_item(it: Item, n_items: int, home_amsl_m: float | None = None) -> tuple[int, str]:
+    """One item of a mission of n_items (item 0 = home included). home_amsl_m: home's
+    altitude (AMSL), when known, to refuse absolute altitudes below it."""
     c = it.command
     if c not in MISSION_COMMANDS:
         return mav.MAV_MISSION_UNSUPPORTED, f"item {it.seq}: command {c} is not a mission command"
@@ -242,12 +276,17 @@ def validate_mission_item(it: Item, n_items: int) -> tuple[int, str]:
         return mav.MAV_MISSION_INVALID_PARAM1, f"item {it.seq}: fence enable {p1}"
     if c == NAV_TAKEOFF and not math.isnan(it.z) and it.z < 0 and it.frame not in ABSOLUTE_FRAMES:
         return mav.MAV_MISSION_INVALID_PARAM7, f"item {it.seq}: take-off altitude {it.z}"
+    why = _below_ground(it, home_amsl_m)
+    if why:
+        return mav.MAV_MISSION_INVALID_PARAM7, f"item {it.seq}: {why}"
     return mav.MAV_MISSION_ACCEPTED, ""
 
 
-def validate_mission(items) -> tuple[int, str]:
+def validate_mission(items, home_amsl_m: float | None = None) -> tuple[int, str]:
+    """home_amsl_m: home's altitude AMSL when the vehicle knows it (absolute altitudes
+    below it are refused); None: only relative altitudes are checked against home."""
     for it in items[1:]:            # item 0 is home, ignored
-        res, text = validate_mission_item(it, len(items))
+        res, text = validate_mission_item(it, len(items), home_amsl_m)
         if res != mav.MAV_MISSION_ACCEPTED:
             return res, text
     return mav.MAV_MISSION_ACCEPTED, ""
@@ -343,8 +382,8 @@ def mission_item_to_enu(it: Item, origin: GeoOrigin) -> MissionItem:
     if it.has_location:
         x, y = origin.to_enu(it.lat, it.lon)
     alt = _alt_above_home(it, origin)
-    if it.command == NAV_RETURN_TO_LAUNCH:
-        alt = math.nan
+    if it.command == NAV_RETURN_TO_LAUNCH or is_keep_alt(it):
+        alt = math.nan          # "keep": resolved by the sequencer when the item starts
     return MissionItem(it.command, x, y, alt, *p)
 
 
