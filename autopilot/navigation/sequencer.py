@@ -58,6 +58,7 @@ class MissionSequencer:
         self.jumps: dict[int, int] = {}   # DO_JUMP index -> times run
         self.circle = None         # LOITER_TURNS: [(x, y)] chord points, next index
         self.orphan = False        # the command in flight is no longer in the list
+        self.dest_alt = None       # the last NAV destination's altitude: what altitude 0 keeps
 
     def set_items(self, items) -> None:
         self.items = list(items)
@@ -89,6 +90,7 @@ class MissionSequencer:
         self.prev_wp = None
         self.pending = []
         self.circle = None
+        self.dest_alt = None       # (re)started: altitude 0 keeps the current altitude
         nav.leg_speed_mps = None
         nav.rtl = None
         self._advance(nav, index)
@@ -244,14 +246,30 @@ def _seconds(v: float) -> float:
     return 0.0 if math.isnan(v) else max(v, 0.0)
 
 
-def _alt(nav, it) -> float:
-    return it.alt if not math.isnan(it.alt) else nav.cruise_alt_m
+def _alt(nav, seq, it, keep_dest: bool = False) -> float:
+    """The item's altitude, resolved when it starts (ArduCopter's ModeAuto): NaN (altitude
+    0 on the wire) keeps, for a waypoint or spline (keep_dest), the previous destination's
+    altitude (loc_from_cmd's default_loc), else, and for loiters and circles, the current
+    altitude. A target below home (an absolute altitude uploaded before home was known)
+    is never flown into the ground: it keeps the altitude too, with a STATUSTEXT."""
+    alt = it.alt
+    if not math.isnan(alt) and alt < 0.0:
+        nav.emit(StatusText(f"Mission: {seq.index + 1} altitude {alt:.1f} m is below home: altitude kept",
+                            Severity.WARNING))
+        alt = math.nan
+    if math.isnan(alt):
+        alt = seq.dest_alt if keep_dest and seq.dest_alt is not None else nav.m.z
+    seq.dest_alt = alt
+    return alt
 
 
 # -- NAV commands: start (True: now in flight) and verify --------------------------------------
 def _start_takeoff(nav, seq, it, i):
     alt = it.alt if not math.isnan(it.alt) else nav.cfg.takeoff_alt_m
+    if nav.landed:       # from the ground at least 1 m up (ModeAuto::takeoff_start)
+        alt = max(alt, nav.m.z + 1.0)
     nav.cruise_alt_m = alt
+    seq.dest_alt = alt
     seq.prev_wp = None
     seq.join = True
     if nav.landed or nav.m.z < alt - 0.5:
@@ -266,12 +284,14 @@ def _verify_takeoff(nav, seq, it):
 
 def _start_waypoint(nav, seq, it, i):
     m = nav.m
-    alt = _alt(nav, it)
     if nav.landed:   # ArduPilot takes off for a mission that starts with a waypoint
+        alt = it.alt if not math.isnan(it.alt) else 0.0
         seq.stage = "takeoff"
         seq.join = True
-        nav.take_off(alt if alt > 1 else nav.cfg.takeoff_alt_m)
+        seq.dest_alt = alt if alt > 1 else nav.cfg.takeoff_alt_m
+        nav.take_off(seq.dest_alt)
         return True
+    alt = _alt(nav, seq, it, keep_dest=True)
     if it.has_position:
         wx, wy = it.x, it.y
     else:            # lat = lon = 0: where the last leg ended, or here (ArduPilot)
@@ -335,7 +355,7 @@ def _go_then(nav, seq, it, then_stage) -> bool:
     m = nav.m
     seq.prev_wp = None
     x, y = (it.x, it.y) if it.has_position else (m.x, m.y)
-    alt = _alt(nav, it)
+    alt = _alt(nav, seq, it)
     nav.cruise_alt_m = alt
     seq.stage = "approach"
     if nav.go_to(x, y, alt):
@@ -387,7 +407,7 @@ def _start_loiter_turns(nav, seq, it, i):
     pts = [(cx + r * math.cos(a0 + k * step), cy + r * math.sin(a0 + k * step)) for k in range(n + 1)]
     seq.circle = [pts, 0]
     nav.leg_speed_mps = max(1.0, r * math.radians(nav.cfg.circle_rate_dps))
-    alt = _alt(nav, it)
+    alt = _alt(nav, seq, it)
     nav.cruise_alt_m = alt
     seq.stage = "approach"
     if not nav.go_to(pts[0][0], pts[0][1], alt):
