@@ -23,13 +23,14 @@ from ..common.mission import DO_LAND_START
 from ..common.modes import LandedState, Mode
 from .failsafe import (ACT_AUTO_LAND_START, ACT_BRAKE_LAND, ACT_LAND, ACT_NONE, ACT_RTL, ACT_SMARTRTL,
                        ACT_SMARTRTL_LAND, ACT_TERMINATE, FENCE_ALT_MAX, FailsafeConfig, Failsafes, FenceConfig)
-from .land_detector import LandDetector
+from .land_detector import LandDetector, TouchdownDetector
 from .modes import MODES
 from .sequencer import MissionSequencer
 
 OFF = MotorsOff()
 _AUTO, _RTL = Mode.AUTO, Mode.RTL   # (an enum member lookup costs ~80 ns, twice per step)
 IDLE = MotorsIdle()
+_AIR_TARGETS = (FlyLeg, HoldAt, FlyVelocity)   # targets flown in the air: a touch-down there is watched
 # what follows a command's target when it is done (outside AUTO and RTL)
 THEN_HOLD, THEN_LAND = "hold", "land"
 GUIDED_MIN_ALT_M = 0.5          # a GUIDED target lower than this above home is refused
@@ -85,6 +86,7 @@ class Navigator:
         self.events: list = []
         self.seq = MissionSequencer()
         self.land = LandDetector()
+        self.touchdown = TouchdownDetector()   # touching down outside a landing
         self.failsafes = Failsafes()
         self.battery = None              # common.messages.BatteryState (None: not measured)
         self.rally: list = []            # common.mission.RallyPoint
@@ -174,6 +176,10 @@ class Navigator:
             if self._velocity_until is not None and m.t > self._velocity_until:
                 self._velocity_until = None
                 self.hold_here()         # GUID_TIMEOUT: no new velocity, stop
+        if isinstance(tgt, _AIR_TARGETS) and m.pos_valid and not self.landed and \
+                self.touchdown.update(m, g.z_target_m):
+            self._touched_down()
+            done = False
         self.target_done = done
         if self.rtl is not None and self.mode is _RTL:
             self._rtl_update(done)
@@ -199,6 +205,23 @@ class Navigator:
         elif isinstance(tgt, TakeOff):
             # hold at the take-off's target height, not where the climb's setpoint was
             self.hold_at(self.m.x, self.m.y, tgt.z_m)
+
+    def _touched_down(self) -> None:
+        """On the ground without landing (a target at or below the ground): what
+        ArduCopter does when land_complete comes in a flying mode — the motors to ground
+        idle (make_safe_ground_handling), the mission not advanced, landed state
+        ON_GROUND, and the auto-disarm after DISARM_DELAY (auto_disarm_check). RTL or
+        AUTO from there stay on the ground (a new take-off is needed)."""
+        self.landed = True
+        self.rtl = None
+        self.seq.stop()
+        self.target = IDLE
+        self._then = None
+        self.touchdown.reset()
+        d = self.cfg.disarm_delay_s
+        self.emit(Landed())
+        self.emit(StatusText(f"Touched down in {self.mode.value}: motors idle" +
+                             (f", disarming in {d:g} s" if d > 0 else ""), Severity.WARNING))
 
     def _on_no_path(self) -> None:
         self.no_path = True
