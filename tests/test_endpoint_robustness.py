@@ -82,7 +82,7 @@ def _still_fine(v):
     tgt = v.flight.nav.target
     for f in getattr(tgt, "__slots__", ()):
         val = getattr(tgt, f)
-        if isinstance(val, float) and f not in ("z_m", "radius_m", "next_speed_mps"):   # NaN: keep, default, unchanged
+        if isinstance(val, float) and f not in ("z_m", "radius_m", "next_speed_mps", "next_z_m"):   # NaN: keep, default, unchanged
             assert math.isfinite(val), (tgt, f)
     v.inbox.clear()
     v.send(mav.MAVLink_param_request_read_message(1, 1, b"GD_TS", -1))
