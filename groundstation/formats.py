@@ -345,7 +345,11 @@ def scenario_dict(plan: Plan, name: str = "downloaded") -> dict:
             speed = speed if speed is not None else it.param2
         elif it.command == NAV_WAYPOINT:
             path.append(_enu(o, it))
-            z = it.z - o.alt_m if it.frame in (FRAME_GLOBAL, FRAME_GLOBAL_INT) else it.z
+            if abs(it.z) < 0.01:
+                # altitude 0 keeps the previous destination's (ArduCopter, docs/contract.md §4.5)
+                z = wp_alt[-1] if wp_alt else alt
+            else:
+                z = it.z - o.alt_m if it.frame in (FRAME_GLOBAL, FRAME_GLOBAL_INT) else it.z
             wp_alt.append(z)
             wp_speed.append(current)
     speed = speed if speed is not None else 10.0
@@ -386,9 +390,14 @@ def _check_scenario_holds(plan: Plan, d: dict) -> None:
     back = from_scenario(scn)
     want, got = plan.mission[1:], back.mission[1:]
     home_alt = plan.home[2]
+    dest = None            # the last destination's altitude above home: what altitude 0 keeps
     for i in range(max(len(want), len(got))):
         a = want[i] if i < len(want) else None
         b = got[i] if i < len(got) else None
+        if a is not None and a.command in (NAV_WAYPOINT, NAV_TAKEOFF):
+            if a.command == NAV_WAYPOINT and abs(a.z) < 0.01 and dest is not None:
+                a = replace(a, z=dest + (home_alt if a.frame in _ABSOLUTE else 0.0))
+            dest = a.z - home_alt if a.frame in _ABSOLUTE else a.z
         detail = "" if a is not None and b is not None else \
             ("not in a scenario's mission" if b is None else "the scenario's mission has it, the plan does not")
         if not detail:

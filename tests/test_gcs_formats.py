@@ -329,3 +329,20 @@ def test_chunked_statustext_is_joined_as_the_vehicle_chunks_it():
         assert j.feed(chunks[-1], "v") == text, n
     chunks = srv.statustext(4, "x" * 120)
     assert j.feed(chunks[0], "v") is None and j.feed(chunks[2], "v") == "x" * 50 + "..." + "x" * 20
+
+
+def test_a_downloaded_waypoint_at_altitude_0_keeps_the_last_destinations_altitude(tmp_path):
+    # ArduCopter's autotest missions and QGC plans carry alt 0 = keep (docs/contract.md §4.5):
+    # the scenario must fly what the vehicle flies, not 0 m
+    rows = ["0\t1\t0\t16\t0\t0\t0\t0\t48.6656\t6.1557\t200\t1",
+            f"1\t0\t3\t22\t0\t0\t0\t0\t{_ll(0, 0)}\t15\t1",
+            "2\t0\t3\t178\t0\t10\t-1\t0\t0\t0\t0\t1",
+            f"3\t0\t3\t16\t0\t0\t0\t0\t{_ll(100, 0)}\t0\t1",
+            f"4\t0\t3\t16\t0\t0\t0\t0\t{_ll(100, 100)}\t25\t1",
+            f"5\t0\t3\t16\t0\t0\t0\t0\t{_ll(0, 100)}\t0\t1",
+            f"6\t0\t3\t21\t0\t0\t0\t0\t{_ll(0, 100)}\t0\t1"]
+    p = tmp_path / "m.waypoints"
+    p.write_text(wpl(rows))
+    d = scenario_dict(read_plan(p))
+    scn = parse_scenario(d)
+    assert [scn.waypoint_alt(i) for i in range(len(scn.path))] == [15, 25, 25]
