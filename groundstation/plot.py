@@ -77,7 +77,10 @@ def _from_folder(folder: Path, out: Path, warn=_warn):
     if not len(a):
         raise GcsError(f"{traj}: no rows to draw")
     out.mkdir(parents=True, exist_ok=True)
-    plot_report(scn, a, out, margin=margin, Ts=ts)
+    crash = summary.get("crash")       # marked on the path when it is one (docs/contract.md §7)
+    if not (isinstance(crash, dict) and all(isinstance(crash.get(k), (int, float)) for k in ("t_s", "x_m", "y_m"))):
+        crash = None
+    plot_report(scn, a, out, margin=margin, Ts=ts, crash=crash)
     return [out / "path.png", out / "xtrack.png"]
 
 

@@ -7,8 +7,12 @@ import time
 
 import yaml
 
-from autopilot.common.cli import EXIT_BAD_INPUT, EXIT_NOT_REACHED, EXIT_OK, OneLineParser
+from autopilot.common.cli import EXIT_BAD_INPUT, EXIT_OK, OneLineParser, Outcome
 
+
+
+EXIT_CODES = ("exit codes: 0 goal_reached (final waypoint reached and landed); 3 no_path, collision, crash, "
+              "timeout (the report folder is still written); 2 bad input; 130 interrupted")
 
 
 def fail(msg: str) -> int:
@@ -47,13 +51,14 @@ def cmd_run(args) -> int:
           f"clearance {summary['min_clearance_m']} m | xtrack rms {summary['xtrack_rms_m']} m | "
           f"sim {res.sim_time_s:.1f} s in {res.wall_time_s:.2f} s ({rtf:.0f}x real time; "
           f"whole command {total:.1f} s) -> {args.out}")
-    return EXIT_OK if summary["outcome"] == "goal_reached" else EXIT_NOT_REACHED
+    return Outcome(summary["outcome"]).exit_code
 
 
 def build_parser() -> argparse.ArgumentParser:
     ap = OneLineParser(prog="uqh-sitl", description="uqh quadrotor simulator")
     sub = ap.add_subparsers(dest="command", parser_class=OneLineParser)
-    r = sub.add_parser("run", help="simulate a scenario in one process at full speed and write the report folder")
+    r = sub.add_parser("run", help="simulate a scenario in one process at full speed and write the report folder",
+                       epilog=EXIT_CODES)
     r.add_argument("scenario", help="scenario YAML file, or a bundled name (paper-1, paper-2, ...)")
     r.add_argument("--out", default="report", help="report folder (default: ./report)")
     r.add_argument("--seed", type=int, default=0, help="noise and gust seed (default 0)")

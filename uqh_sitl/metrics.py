@@ -67,6 +67,8 @@ def summarize(res) -> dict:
         "outcome": res.outcome,
         "reached_goal": bool(res.reached_goal),
         "collided": bool(res.collided),
+        # where and how fast the ground was hit (plant.Impact), null without a crash
+        "crash": res.crash.as_dict() if getattr(res, "crash", None) is not None else None,
         "min_clearance_m": _r(clearance),
         "xtrack_rms_m": _r(xtrack_rms),
         "path_length_m": _r(float(seg.sum())),

@@ -10,17 +10,29 @@ State vector (ENU earth frame, the paper's conventions; angles in rad):
 The kernel is plain scalar code compiled by numba when available (the benchmark in
 bench/rtf.py shows the pure-Python RK4 alone eats the 100x real-time budget); set
 UQH_NO_NUMBA=1 to run the identical code interpreted.
+
+The ground is z = 0. Touching it from the air is an impact, recorded at the physics
+step where it happens, before the ground stops the vehicle (`Plant.impact`); an impact
+faster or more tilted than a landing (CRASH_* below) is a crash (`Plant.crash`).
 """
 from __future__ import annotations
 
 import math
 import os
+from dataclasses import dataclass
 
 import numpy as np
 
 from .vehicle import VehicleParams
 
 NX = 16
+
+# What touching the ground may be and still count as a landing (docs/contract.md §3):
+# ArduCopter lands at LAND_SPEED (<= 2 m/s); faster, sliding or tilted is a crash.
+CRASH_VZ_MPS = 2.0        # descent speed at contact above this: a crash
+CRASH_VH_MPS = 1.0        # horizontal speed at contact above this: a crash
+CRASH_TILT_DEG = 30.0     # tilt of the body axis from the vertical above this: a crash
+NHIT = 6                  # the impact record of rk4_steps: (step + 1, x, y, vz, vh, tilt)
 
 try:  # pragma: no cover - exercised by whichever branch the machine has
     if os.environ.get("UQH_NO_NUMBA"):
@@ -77,11 +89,45 @@ def _deriv(s, uc, p, wx, wy, wz, out):
 
 
 @_jit
-def rk4_steps(s, uc, p, wx, wy, wz, dt, n, work, dout, acc):
+def tilt_rad(phi, theta):
+    """The angle between the body's thrust axis and the vertical (rad): from Eq. 1's
+    z row, cos(tilt) = cos(theta) cos(phi)."""
+    c = math.cos(theta) * math.cos(phi)
+    return math.acos(c if c < 1.0 else 1.0)
+
+
+@dataclass(frozen=True)
+class Impact:
+    """The vehicle touching the ground from the air, at the physics step of contact."""
+    t_s: float
+    x_m: float
+    y_m: float
+    vz_mps: float          # ENU: negative is down
+    vh_mps: float
+    tilt_deg: float
+
+    @property
+    def crash(self) -> bool:
+        return is_crash(self.vz_mps, self.vh_mps, self.tilt_deg)
+
+    def as_dict(self) -> dict:
+        return {k: round(getattr(self, k), 4) for k in ("t_s", "x_m", "y_m", "vz_mps", "vh_mps", "tilt_deg")}
+
+
+def is_crash(vz_mps: float, vh_mps: float, tilt_deg: float) -> bool:
+    """Contact faster or more tilted than a landing (CRASH_*)."""
+    return -vz_mps > CRASH_VZ_MPS or vh_mps > CRASH_VH_MPS or tilt_deg > CRASH_TILT_DEG
+
+
+@_jit
+def rk4_steps(s, uc, p, wx, wy, wz, dt, n, work, dout, acc, hit):
     """n RK4 steps of dt with commands uc held (zero-order hold), in place on s; uc
     arrives as 0..1 of uc_max and is left in N per unit command (clamped).
     work: (5, NX) scratch; dout: the derivative at the final state (for the IMU);
     acc[0] += the integral of sum_i max(u_i, 0)^1.5 dt (rotor power, battery.py).
+    hit (NHIT): the first impact of these steps (the ground touched from z > 0), as
+    it was before the ground stopped it: hit[0] its step counted from 1 (0: none),
+    x, y, vz, horizontal speed, tilt (rad).
     Returns True if the ground was touched."""
     k1 = work[0]
     k2 = work[1]
@@ -94,7 +140,9 @@ def rk4_steps(s, uc, p, wx, wy, wz, dt, n, work, dout, acc):
         c = uc[i]
         uc[i] = (0.0 if not c > 0.0 else (1.0 if c > 1.0 else c)) * p[15]
     ground = False
-    for _ in range(n):
+    hit[0] = 0.0
+    for j in range(n):
+        z0 = s[2]
         _deriv(s, uc, p, wx, wy, wz, k1)
         for i in range(nx):
             tmp[i] = s[i] + 0.5 * dt * k1[i]
@@ -108,6 +156,13 @@ def rk4_steps(s, uc, p, wx, wy, wz, dt, n, work, dout, acc):
         for i in range(nx):
             s[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         if s[2] <= 0.0:
+            if z0 > 0.0 and hit[0] == 0.0:
+                hit[0] = j + 1.0
+                hit[1] = s[0]
+                hit[2] = s[1]
+                hit[3] = s[5]
+                hit[4] = math.sqrt(s[3] * s[3] + s[4] * s[4])
+                hit[5] = tilt_rad(s[6], s[7])
             # The ground: no falling through z = 0; friction stops sliding and the
             # skids hold the airframe level while resting on it.
             s[2] = 0.0
@@ -150,23 +205,40 @@ class Plant:
         self._work = np.zeros((5, NX))
         self._deriv_out = np.zeros(NX)
         self._acc = np.zeros(1)
+        self._hit = np.zeros(NHIT)
         self._steps = 0
+        self.impact: Impact | None = None     # the last touch of the ground from the air
+        self.crash: Impact | None = None      # the first impact that was a crash
         _deriv(self.s, self._uc, self._p, 0.0, 0.0, 0.0, self._deriv_out)
 
     def set_state(self, state) -> None:
         self.s[:] = state
 
-    def step(self, uc_norm, t_end_s: float, wind_enu=(0.0, 0.0, 0.0)) -> None:
+    def step(self, uc_norm, t_end_s: float, wind_enu=(0.0, 0.0, 0.0)) -> Impact | None:
+        """-> the Impact when the ground was touched from the air in this step, else None."""
         # Whole physics steps only, counted from 0 so no step is skipped or repeated.
         target = int(round(t_end_s / self.dt))
         n = target - self._steps
+        imp = None
         if n > 0:
             uc = self._uc
             uc[0], uc[1], uc[2], uc[3] = uc_norm     # (cheaper than uc[:] = for 4 values)
             wx, wy, wz = wind_enu
-            rk4_steps(self.s, uc, self._p, wx, wy, wz, self.dt, n, self._work, self._deriv_out, self._acc)
+            h = self._hit
+            if rk4_steps(self.s, uc, self._p, wx, wy, wz, self.dt, n, self._work, self._deriv_out, self._acc, h) \
+                    and h[0] > 0.0:
+                imp = self._impact(h)
             self._steps = target
         self.t = self._steps * self.dt
+        return imp
+
+    def _impact(self, h) -> Impact:
+        j, x, y, vz, vh, tilt = h.tolist()
+        imp = Impact((self._steps + int(j)) * self.dt, x, y, vz, vh, math.degrees(tilt))
+        self.impact = imp
+        if self.crash is None and imp.crash:
+            self.crash = imp
+        return imp
 
     @property
     def rotor_work(self) -> float:

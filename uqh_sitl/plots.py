@@ -2,6 +2,7 @@
 xtrack.png (Fig. 7/9), from trajectory columns."""
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -10,8 +11,9 @@ import numpy as np
 from autopilot.common.geometry import Circle, inflate_obstacle
 
 
-def plot_report(scn, a, out: Path, margin: float = 5.0, Ts: float = 1.0) -> None:
-    """Fig. 6/8 (path.png) and Fig. 7/9 (xtrack.png) from trajectory columns."""
+def plot_report(scn, a, out: Path, margin: float = 5.0, Ts: float = 1.0, crash: dict | None = None) -> None:
+    """Fig. 6/8 (path.png) and Fig. 7/9 (xtrack.png) from trajectory columns; crash:
+    summary.json's `crash` (where and how fast the ground was hit), marked on the path."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -36,6 +38,10 @@ def plot_report(scn, a, out: Path, margin: float = 5.0, Ts: float = 1.0) -> None
         ax.plot(a[air, 1], a[air, 2], "b-", lw=1.5, label="Real path")
     ax.plot(*scn.start, "go", ms=8, label="Start point")
     ax.plot(*scn.goal, "r*", ms=12, label="End point")
+    if crash:
+        vz, vh = crash.get("vz_mps") or 0.0, crash.get("vh_mps") or 0.0
+        ax.plot(crash["x_m"], crash["y_m"], "kX", ms=13, mec="yellow", mew=1.0,
+                label=f"Crash at t={crash['t_s']:.1f} s ({math.hypot(vz, vh):.1f} m/s)")
     ax.set_xlabel("East (m)")
     ax.set_ylabel("North (m)")
     ax.set_title(f"{scn.name}: path following and obstacle avoidance")

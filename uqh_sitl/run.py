@@ -11,6 +11,7 @@ import math
 import time
 from dataclasses import dataclass, field
 
+from autopilot.common.cli import Outcome
 from autopilot.common.events import ItemReached
 from autopilot.common.frames import GeoOrigin
 from autopilot.common.geometry import Leg
@@ -36,9 +37,11 @@ class RunResult:
     rows: list                      # trajectory rows (report.COLUMNS), at log_hz
     xs: list                        # true position at every exchange step
     ys: list
-    outcome: str = "timeout"
+    outcome: Outcome = Outcome.TIMEOUT
     reached_goal: bool = False
     collided: bool = False
+    crash: object = None            # the crash (plant.Impact: where, when, how fast), or None
+    touchdown: object = None        # the last touch of the ground from the air (plant.Impact), or None
     sim_time_s: float = 0.0
     wall_time_s: float = 0.0
     takeoff_t: float | None = None
@@ -117,6 +120,9 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
     xs_append, ys_append = xs.append, ys.append
     gx, gy = goal
     takeoff_t = move_t = goal_t = None
+    # faults.motors_off_at: from this step on the rotors get no command (fault injection)
+    k_off = n_max + 1 if scn.motors_off_at is None else int(math.ceil(scn.motors_off_at * exchange_hz - 1e-9))
+    OFF = (0.0, 0.0, 0.0, 0.0)
 
     wall0 = time.perf_counter()
     cpu0 = time.process_time()
@@ -169,7 +175,9 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
                 elif ev.severity <= 6:    # INFO and above, as a ground station shows them
                     res.events.append((round(t, 3), ev.text))
         t_next = (k + 1) * dt_us / 1e6
-        plant_step(pwm, t_next, wind_step(dt))
+        if k >= k_off:
+            pwm = OFF
+        hit = plant_step(pwm, t_next, wind_step(dt))
         sv = s.tolist()           # Python floats: cheaper to read than numpy's
         x = sv[0]
         y = sv[1]
@@ -181,9 +189,16 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
             move_t = t_next
         if goal_t is None and math.hypot(x - gx, y - gy) < 5.0:
             goal_t = t_next
+        if hit is not None and hit.crash:
+            # the ground touched faster than a landing: the flight ends here, whatever
+            # was reached before (docs/contract.md §3)
+            res.crash = hit
+            res.outcome = Outcome.CRASH
+            k += 1
+            break
         if collided(x, y):
             res.collided = True
-            res.outcome = "collision"
+            res.outcome = Outcome.COLLISION
             k += 1
             break
         # the guidance quantities of this step, against the mission leg
@@ -202,12 +217,13 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
             rows.append((round(t_next, 4), x, y, *sv[2:9],
                          eps_true, gst.eps_hat_m if gst.leg is not None else eps_true, mode, *pwm))
         if nav.no_path and stop_on_no_path:
-            res.outcome = "no_path"
+            res.outcome = Outcome.NO_PATH
             k += 1
             break
-        if nav.landed and not nav.armed and takeoff_t is not None:
+        if nav.landed and not nav.armed and takeoff_t is not None and sv[2] <= 0.0:
+            # disarmed, and the vehicle on the ground (disarmed in the air, it falls first)
             res.landed_t = t_next
-            res.outcome = "goal_reached" if res.reached_goal else "timeout"
+            res.outcome = Outcome.GOAL_REACHED if res.reached_goal else Outcome.TIMEOUT
             k += 1
             break
     else:
@@ -216,6 +232,7 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
     res.cpu_time_s = time.process_time() - cpu0
     res.takeoff_t, res.move_t, res.goal_t = takeoff_t, move_t, goal_t
     res.battery = sim.battery
+    res.touchdown = plant.impact
     res.rejected_steps = decoder.rejected
     res.predicted_steps = decoder.predicted
     res.sim_time_s = k * dt

@@ -46,6 +46,7 @@ class Scenario:
     battery_drain: float = 1.0                  # charge used this many times faster than drawn
     position_lost_at: float | None = None       # s: LOCAL_POSITION_NED stops (fault injection)
     position_lost_for: float = math.inf         # s: and comes back after this long
+    motors_off_at: float | None = None          # s: the rotors get no command from then on (fault injection)
 
     @property
     def goal(self):
@@ -184,7 +185,9 @@ def parse_scenario(data, name: str = "scenario", source: str = "") -> Scenario:
         s.battery_charge_pct = _num(b.get("charge_pct", 100.0), "battery.charge_pct", 0.0, 100.0, lo_open=True)
         s.battery_drain = _num(b.get("drain", 1.0), "battery.drain", 0.0, 10000.0, lo_open=True)
     if "faults" in data:
-        f = _mapping(data["faults"], "faults", {"position_lost_at", "position_lost_for"})
+        f = _mapping(data["faults"], "faults", {"position_lost_at", "position_lost_for", "motors_off_at"})
+        if "motors_off_at" in f:
+            s.motors_off_at = _num(f["motors_off_at"], "faults.motors_off_at", 0.0, 36000.0)
         if "position_lost_at" in f:
             s.position_lost_at = _num(f["position_lost_at"], "faults.position_lost_at", 0.0, 36000.0)
         if "position_lost_for" in f:
