@@ -27,10 +27,13 @@ import threading
 import time
 from pathlib import Path
 
+from autopilot.common.cli import Outcome
 from autopilot.common.frames import attitude_ned_to_enu
 from autopilot.mavlink.dialect import mav
 from autopilot.mavlink.items import FENCE, MISSION
 from autopilot.mavlink.modes import MODE_NAMES
+from uqh_sitl.plant import Impact
+from uqh_sitl.process import parse_crash_line
 from uqh_sitl.report import path_xtrack, write_report
 from uqh_sitl.run import LAW_NAMES, RunResult
 
@@ -62,6 +65,7 @@ class Processes:
         self.folder = Path(folder)
         self.procs: list[subprocess.Popen] = []
         self.sim_lines: list[str] = []
+        self._readers: list[threading.Thread] = []
 
     def start(self, args, name, capture=False):
         # stderr to a file, not a pipe nobody reads: a child blocked on a full pipe
@@ -74,7 +78,9 @@ class Processes:
         p.name = name
         self.procs.append(p)
         if capture:
-            threading.Thread(target=self._read, args=(p,), daemon=True).start()
+            th = threading.Thread(target=self._read, args=(p,), daemon=True)
+            th.start()
+            self._readers.append(th)
         return p
 
     def _read(self, p):
@@ -84,6 +90,8 @@ class Processes:
     def check(self):
         for p in self.procs:
             if p.poll() is not None:
+                for th in self._readers:       # its last lines first (a crash ends the simulator)
+                    th.join(timeout=2.0)
                 err = (self.folder / f"{p.name}.err").read_text(errors="replace").strip().splitlines()
                 raise GcsError(f"{p.name} exited ({p.returncode}): {err[-1] if err else 'no message'}")
 
@@ -182,6 +190,8 @@ class Flight:
         self.texts = []          # (t, text), chunked STATUSTEXT joined
         self._joiner = StatusTextJoiner()
         self.land_reached_t = None
+        self.crash_text_t = None  # when the vehicle said "Crash: Disarming" (its crash check)
+        self.crash = None         # the crash (uqh_sitl.plant.Impact): the simulator's, else from telemetry
         self.land_seq = len(plan.mission) - 1
         self.last_wp = len(plan.mission) - 2      # [home, take-off, speed, waypoints..., land]
         self.params = {}         # what the report needs: GD_TS, AVD_MARGIN, GD_LAW
@@ -221,8 +231,29 @@ class Flight:
             text = self._joiner.feed(m)
             if text is not None:
                 self.texts.append((now, text))
+                if text.startswith("Crash: Disarming") and self.crash_text_t is None:
+                    self.crash_text_t = now
         elif t == "MISSION_ITEM_REACHED" and m.seq == self.land_seq and self.land_reached_t is None:
             self.land_reached_t = now
+
+
+    def crash_from_telemetry(self) -> Impact | None:
+        """A crash the vehicle reported, where telemetry last saw it (a --connect flight
+        has no simulator to say where the ground was hit)."""
+        if not self.track:
+            return None
+        t, x, y, _, vx, vy, vz = self.track[-1]
+        phi, theta = self.attitude[-1][1:3] if self.attitude else (0.0, 0.0)
+        tilt = math.degrees(math.acos(min(1.0, math.cos(phi) * math.cos(theta))))
+        return Impact(t, x, y, vz, math.hypot(vx, vy), tilt)
+
+
+def _sim_crash(lines):
+    """The crash the simulator printed (uqh_sitl.process.crash_line), or None."""
+    for ln in lines:
+        if ln.startswith("uqh-sitl: crash at"):
+            return parse_crash_line(ln)
+    return None
 
 
 def fly(plan: Plan, out: Path, speed: str = "max", seed: int = 0, connect: str | None = None,
@@ -413,8 +444,9 @@ def _supervise(gcs: Gcs, plan: Plan, flight: Flight, procs, connected: bool) -> 
             what = "interrupted" if isinstance(e, KeyboardInterrupt) else f"{e}"
             say(_make_safe(gcs, what))
         raise
-    if connected and flight.may_be_flying() and outcome != "goal_reached":
-        why = _make_safe(gcs, why, "LAND" if outcome in ("no_path", "collision") else "RTL")
+    if connected and flight.may_be_flying() and outcome is not Outcome.GOAL_REACHED:
+        why = _make_safe(gcs, why, "LAND" if outcome in (Outcome.NO_PATH, Outcome.COLLISION, Outcome.CRASH)
+                         else "RTL")
     return outcome, why
 
 
@@ -429,37 +461,50 @@ def _follow(gcs: Gcs, plan: Plan, flight: Flight, procs, connected: bool) -> tup
     try:
         while True:
             gcs.pump(0.1)
-            procs.check()
+            try:
+                procs.check()
+            except GcsError:
+                if _sim_crash(procs.sim_lines) is None:   # the simulator ends itself on a crash
+                    raise
             now = time.monotonic()
+            crash = _sim_crash(procs.sim_lines)
+            if crash is not None:
+                flight.crash = crash
+                return Outcome.CRASH, f"the vehicle crashed at t={crash.t_s:.2f} s, ({crash.x_m:.1f}, {crash.y_m:.1f}), " \
+                    f"{math.hypot(crash.vz_mps, crash.vh_mps):.1f} m/s"
             if any("collision" in ln for ln in procs.sim_lines):
-                return "collision", ""
+                return Outcome.COLLISION, ""
+            if connected and flight.crash_text_t is not None:
+                flight.crash = flight.crash_from_telemetry()
+                return Outcome.CRASH, "the vehicle reported a crash (Crash: Disarming)"
             if flight.avoid and flight.avoid[-1][1] == 2:     # the vehicle found no path (it holds)
-                return "no_path", "the vehicle found no path around the obstacles"
+                return Outcome.NO_PATH, "the vehicle found no path around the obstacles"
             if flight.track:
                 _, x, y = flight.track[-1][:3]
                 prog.show(x, y, gcs.mode_name(), flight.t())
                 if obstacles is not None and float(obstacles.clearance([x], [y]).min()) < BODY_RADIUS_M:
-                    return "collision", f"the vehicle touched an obstacle at ({x:.1f}, {y:.1f})"
+                    return Outcome.COLLISION, f"the vehicle touched an obstacle at ({x:.1f}, {y:.1f})"
             if flight.landed:
                 if flight.land_seq in gcs.reached and flight.last_wp in gcs.reached:
-                    return "goal_reached", ""
-                return "timeout", "the vehicle landed before the last waypoint"
+                    return Outcome.GOAL_REACHED, ""
+                return Outcome.TIMEOUT, "the vehicle landed before the last waypoint"
             if flight.t() > scn.duration:
-                return "timeout", f"the flight took longer than the scenario's duration ({scn.duration:g} s)"
+                return Outcome.TIMEOUT, f"the flight took longer than the scenario's duration ({scn.duration:g} s)"
             if gcs.last_rx is not None and now - gcs.last_rx > LINK_LOST_S:
-                return "timeout", f"lost the vehicle's link ({LINK_LOST_S:g} s without a message)"
+                return Outcome.TIMEOUT, f"lost the vehicle's link ({LINK_LOST_S:g} s without a message)"
             if flight.sim_t != last_t:
                 last_t, last_t_wall = flight.sim_t, now
             elif connected and now - last_t_wall > CLOCK_STALL_S:
-                return "timeout", f"the vehicle's clock stopped at t={flight.t():.1f} s (is its simulator running?)"
+                return Outcome.TIMEOUT, f"the vehicle's clock stopped at t={flight.t():.1f} s (is its simulator running?)"
     finally:
         prog.done()
 
 
-def _truth_rows(truth: Path):
+def _truth_rows(truth: Path, cut: bool = True):
     """The truth log (every exchange step) -> rows, cut at the landing: the first
     step after take-off on the ground (z < 0.1 m) with every motor command 0: the
-    autopilot disarmed (in the air all four can be 0 for a moment: they saturate)."""
+    autopilot disarmed (in the air all four can be 0 for a moment: they saturate).
+    cut False: to the end (a crash: the simulator's last row is the impact)."""
     rows, airborne = [], False
     with open(truth) as f:
         r = csv.reader(f)
@@ -473,7 +518,7 @@ def _truth_rows(truth: Path):
                 break
             rows.append(v)
             airborne |= v[3] > 0.1
-            if airborne and v[3] < 0.1 and v[10] == v[11] == v[12] == v[13] == 0.0:
+            if cut and airborne and v[3] < 0.1 and v[10] == v[11] == v[12] == v[13] == 0.0:
                 break
     return rows
 
@@ -491,11 +536,12 @@ def _result(plan: Plan, flight: Flight, outcome: str, truth: Path | None, wall: 
     res.outcome = outcome
     res.wall_time_s = wall
     res.reached_goal = flight.last_wp in flight.gcs.reached
-    res.collided = outcome == "collision"
+    res.collided = outcome is Outcome.COLLISION
+    res.crash = flight.crash if outcome is Outcome.CRASH else None
     res.events = [(round(t, 3), text) for t, text in flight.texts]
     modes, est, avoid = flight.modes, flight.est, flight.avoid
     if truth is not None and truth.exists():
-        full = _truth_rows(truth)
+        full = _truth_rows(truth, cut=outcome is not Outcome.CRASH)
         res.collided |= any(v[14] for v in full)
     else:   # a connected vehicle: the trajectory from telemetry (attitudes from ATTITUDE, motors unknown)
         att = flight.attitude
@@ -522,7 +568,7 @@ def _result(plan: Plan, flight: Flight, outcome: str, truth: Path | None, wall: 
     else:
         rows = full
     res.sim_time_s = full[-1][0] if full else 0.0
-    if outcome == "goal_reached" and full:
+    if outcome is Outcome.GOAL_REACHED and full:
         res.landed_t = flight.land_reached_t if truth is None and flight.land_reached_t is not None else full[-1][0]
     mi = ei = ai = 0
     mode_name = "STABILIZE"

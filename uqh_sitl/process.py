@@ -13,18 +13,19 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import select
 import signal
 import socket
 import sys
 import time
 
-from autopilot.common.cli import OneLineParser
+from autopilot.common.cli import EXIT_NOT_REACHED, EXIT_OK, OneLineParser
 from autopilot.mavlink.dialect import mav
 from autopilot.mavlink.simlink import ARMED, ID_ACT, FastCodec, PackCounter, lockstep_core
 from autopilot.mavlink.links import LinkError, UdpLink
 
-from .plant import Plant
+from .plant import Impact, Plant
 from .scenario import DEFAULT_HOME, ScenarioError, load_scenario
 from .sensors import Wind
 from .simstep import SimSensors, exchange_period_us
@@ -40,6 +41,7 @@ RTO_RTTS = 4.0         # re-send after this many smoothed round trips ...
 RTO_PERIODS = 3.0      # ... but at most this many exchange periods of wall time (paced runs)
 RTO_GROWTH = 1.5       # each further re-send of a step waits this much longer (loss is random,
 RTO_LOSSY_S = 0.02     # not congestion: doubling would make > 50 % loss crawl), up to this
+OFF_PWM = (0.0, 0.0, 0.0, 0.0)
 
 
 def _floats(text, n, what):
@@ -82,6 +84,8 @@ def build_parser():
     ap.add_argument("--position-lost-at", help="sim time (s) at which LOCAL_POSITION_NED stops "
                     "(attitude and IMU go on; default the scenario's faults.position_lost_at)")
     ap.add_argument("--position-lost-for", help="and comes back after this many seconds (default never)")
+    ap.add_argument("--motors-off-at", help="sim time (s) from which the rotors get no command (a crash test; "
+                    "default the scenario's faults.motors_off_at)")
     return ap
 
 
@@ -109,6 +113,11 @@ class Simulator:
             if args.position_lost_at is None and (scn is None or scn.position_lost_at is None):
                 raise ValueError("--position-lost-for: needs --position-lost-at")
             over["position_lost_for"] = _positive(args.position_lost_for, "--position-lost-for")
+        motors_off = scn.motors_off_at if scn else None
+        if args.motors_off_at is not None:
+            motors_off = _positive(args.motors_off_at, "--motors-off-at", lo_open=False)
+        # the first step integrated with the rotors off (none: never)
+        self.k_off = math.inf if motors_off is None else math.ceil(motors_off * exchange_hz - 1e-9)
         self.vehicle = load_vehicle()
         heading = math.radians(scn.start_heading_deg) if scn else 0.0
         self.plant = Plant(self.vehicle, physics_hz, x=start[0], y=start[1], z=0.0, psi=heading)
@@ -131,6 +140,7 @@ class Simulator:
             self.log.write("t,x_east,y_north,z_up,vx,vy,vz,roll,pitch,yaw,motor1,motor2,motor3,motor4,collided\n")
         self.running = True
         self.collided = False
+        self.crash = None         # the crash that ended the run (plant.Impact)
         # lockstep statistics
         self.srtt = None
         self.stats = {"steps": 0, "resends": 0, "strangers": 0, "stale_answers": 0}
@@ -256,7 +266,7 @@ class Simulator:
                 holding, rto = True, HOLD_S       # hold step 0: re-sent every HOLD_S
                 continue
             holding = False
-            pwm = answer[2:6]
+            pwm = answer[2:6] if k < self.k_off else OFF_PWM
             t_next = (k + 1) * dt
             self.plant.step(pwm, t_next, self.wind.step(dt))
             k += 1
@@ -266,10 +276,16 @@ class Simulator:
             if hit and not self.collided:
                 print(f"uqh-sitl: collision at t={t_next:.3f} s, ({x:.2f}, {y:.2f})", flush=True)
             self.collided |= hit
-            if self.log and k % self.log_every == 0:
+            crash = self.plant.crash
+            if self.log and (k % self.log_every == 0 or crash is not None):
                 self.log.write(f"{t_next:.4f},{x:.6f},{y:.6f},{s[2]:.6f},{s[3]:.6f},{s[4]:.6f},{s[5]:.6f},"
                                f"{s[6]:.6f},{s[7]:.6f},{s[8]:.6f},{pwm[0]:.6f},{pwm[1]:.6f},{pwm[2]:.6f},"
                                f"{pwm[3]:.6f},{int(hit)}\n")
+            if crash is not None:
+                # the ground hit faster than a landing: the flight is over (docs/contract.md §3)
+                self.crash = crash
+                print(crash_line(crash), flush=True)
+                return
             if self.speed != math.inf:
                 if wall0 is None:
                     wall0 = now - t_next / self.speed
@@ -290,6 +306,27 @@ class Simulator:
         if self.log:
             self.log.close()
         self.sock.close()
+
+
+def crash_line(c) -> str:
+    """The line a crash prints on stdout (`uqh-gcs fly` reads it back: parse_crash_line)."""
+    return (f"uqh-sitl: crash at t={c.t_s:.3f} s, ({c.x_m:.2f}, {c.y_m:.2f}): vz {c.vz_mps:.2f} m/s, "
+            f"horizontal {c.vh_mps:.2f} m/s, tilt {c.tilt_deg:.1f} deg")
+
+
+_CRASH_RE = re.compile(r"uqh-sitl: crash at t=(\S+) s, \((\S+), (\S+)\): vz (\S+) m/s, horizontal (\S+) m/s, "
+                       r"tilt (\S+) deg")
+
+
+def parse_crash_line(line: str):
+    """crash_line's text -> plant.Impact, or None for any other line."""
+    m = _CRASH_RE.match(line)
+    if m is None:
+        return None
+    try:
+        return Impact(*(float(v) for v in m.groups()))
+    except ValueError:
+        return None
 
 
 def main(argv=None) -> int:
@@ -315,7 +352,7 @@ def main(argv=None) -> int:
     finally:
         print(f"uqh-sitl: stopped at t={sim.stats['steps'] * sim.dt_us / 1e6:.3f} s: {sim.summary()}", flush=True)
         sim.close()
-    return 0
+    return EXIT_NOT_REACHED if sim.crash is not None else EXIT_OK
 
 
 if __name__ == "__main__":
