@@ -37,6 +37,7 @@ class FlightStack:
         self.guidance = Guidance(GuidanceConfig(), self.follower)
         self.nav = Navigator(NavConfig(), safe_point=self.follower.safe_point)
         self.control = Controller()
+        self.nav.ctrl = self.control.status   # the attitude targets the crash check compares with
         self.obstacles: list = []
         self.inclusion: list = []    # inclusion fence shapes (Polygon / Circle), ENU
         self.dr = DeadReckoning()    # flies on while the position stream is lost
@@ -151,7 +152,8 @@ class FlightStack:
                 batt_low_mah=float(p["BATT_LOW_MAH"]), batt_crt_volt=p["BATT_CRT_VOLT"],
                 batt_crt_mah=float(p["BATT_CRT_MAH"]), batt_low_timer_s=float(p["BATT_LOW_TIMER"]),
                 batt_low_act=p["BATT_FS_LOW_ACT"], batt_crt_act=p["BATT_FS_CRT_ACT"],
-                ekf_action=p["FS_EKF_ACTION"], ekf_thresh=p["FS_EKF_THRESH"]),
+                ekf_action=p["FS_EKF_ACTION"], ekf_thresh=p["FS_EKF_THRESH"],
+                crash_check=bool(p["FS_CRASH_CHECK"])),
             FenceConfig(
                 enable=bool(p["FENCE_ENABLE"]), types=p["FENCE_TYPE"], action=p["FENCE_ACTION"],
                 alt_max_m=p["FENCE_ALT_MAX"], radius_m=p["FENCE_RADIUS"], margin_m=p["FENCE_MARGIN"],

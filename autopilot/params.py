@@ -167,6 +167,8 @@ _NAV_SPECS = [
     ParamSpec("FS_EKF_ACTION", 1, int, "position-loss (EKF) failsafe: 0 report, 1 Land in position modes, "
               "2 AltHold (uqh: Land), 3 Land in every mode", 0, 3),
     ParamSpec("FS_EKF_THRESH", 0.8, float, "EKF failsafe threshold (0 turns the check off; uqh: on/off only)", 0.0, 1.0),
+    ParamSpec("FS_CRASH_CHECK", 1, int, "crash check: 0 off, 1 disarm after 2 s leaning over 15 deg, over 30 deg "
+              "off the attitude target, slower than 10 m/s and accelerating less than 3 m/s/s", 0, 1),
     ParamSpec("SYSID_MYGCS", 255, int, "system id of the ground station whose HEARTBEAT feeds the GCS failsafe", 1, 255),
     ParamSpec("BATT_LOW_VOLT", 10.5, float, "battery low voltage (V) for BATT_LOW_TIMER: low failsafe (0 off)", 0.0, 100.0),
     ParamSpec("BATT_LOW_MAH", 0.0, float, "battery remaining capacity (mAh) below which the low failsafe triggers (0 off)", 0.0, 1000000.0),

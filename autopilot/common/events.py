@@ -153,7 +153,7 @@ class NoPath(Event):
 
 @dataclass(frozen=True, slots=True)
 class FailsafeTriggered(Event):
-    """A failsafe acted (kind "gcs", "battery", "fence", "ekf"); `message` in ArduCopter's
+    """A failsafe acted (kind "gcs", "battery", "fence", "ekf", "crash"); `message` in ArduCopter's
     words ("GCS Failsafe", "Polygon fence breached", ...); the mode change that follows is
     its own ModeChanged event."""
     kind: str

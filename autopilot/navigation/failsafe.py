@@ -11,6 +11,10 @@ FailsafeTriggered / FailsafeCleared events (docs/contract.md, failsafes).
   once, critical after low; actions BATT_FS_LOW_ACT / BATT_FS_CRT_ACT; checked armed.
 - EKF (position lost): Measurement.pos_valid False for 1 s (ArduCopter's 10 checks at
   10 Hz); FS_EKF_ACTION; LAND then lands on the dead-reckoned estimate.
+- Crash (CrashCheck, crash_check.cpp): armed, not landed, FS_CRASH_CHECK 1, in a mode
+  that allows it: leaning over 15 deg, more than 30 deg off the attitude control's
+  target, slower than 10 m/s and accelerating less than 3 m/s^2 (1 Hz filtered), all for
+  2 s: "Crash: Disarming", disarm.
 - Fences (FenceMonitor): FENCE_TYPE max altitude, circle around home, polygons
   (inclusion polygons/circles and exclusion zones from the fence list); FENCE_ACTION.
   Beyond ArduCopter, a breach is declared at the stopping point when the vehicle is
@@ -56,6 +60,17 @@ FENCE_GIVE_UP_M = 100.0          # AC_FENCE_GIVE_UP_DISTANCE: further out, just 
 # FS_EKF_ACTION
 EKF_REPORT, EKF_LAND, EKF_ALTHOLD, EKF_LAND_EVEN_STABILIZE = 0, 1, 2, 3
 
+# the crash check (ArduCopter's crash_check.cpp, CRASH_CHECK_*)
+CRASH_CHECK_TRIGGER_S = 2.0            # all conditions held this long: a crash
+CRASH_CHECK_ANGLE_DEVIATION_DEG = 30.0  # attitude error (thrust axis from its target) above this
+CRASH_CHECK_ANGLE_MIN_DEG = 15.0       # and leaning more than this
+CRASH_CHECK_SPEED_MAX_MPS = 10.0       # and slower than this (faster: still flying)
+CRASH_CHECK_ACCEL_MAX_MPS2 = 3.0       # and accelerating less than this ...
+CRASH_CHECK_ACCEL_TAU_S = 1.0          # ... low-passed at 1 Hz (land_accel_ef_filter)
+_COS_DEV = math.cos(math.radians(CRASH_CHECK_ANGLE_DEVIATION_DEG))
+_COS_LEAN = math.cos(math.radians(CRASH_CHECK_ANGLE_MIN_DEG))
+_DEV_RAD = math.radians(CRASH_CHECK_ANGLE_DEVIATION_DEG)
+
 
 @dataclass(frozen=True)
 class FailsafeConfig:
@@ -73,6 +88,7 @@ class FailsafeConfig:
     ekf_action: int = EKF_LAND       # FS_EKF_ACTION
     ekf_thresh: float = 0.8          # FS_EKF_THRESH (0: the check is off)
     ekf_timeout_s: float = 1.0       # ArduCopter: EKF_CHECK_ITERATIONS_MAX (10) at 10 Hz
+    crash_check: bool = True         # FS_CRASH_CHECK (ArduCopter's default 1)
 
 
 @dataclass(frozen=True)
@@ -90,7 +106,7 @@ class FenceConfig:
 
 @dataclass(frozen=True)
 class FailsafeAction:
-    kind: str            # "gcs", "battery", "ekf", "fence"
+    kind: str            # "gcs", "battery", "ekf", "fence", "crash"
     action: int          # ACT_*
     disarm: bool = False
     events: tuple = ()   # FailsafeTriggered / FailsafeCleared to emit before the action
@@ -114,6 +130,7 @@ class Failsafes:
         self.ekf_active = False
         self._pos_lost_t = None
         self._pos_ever_ok = False
+        self.crash = CrashCheck()
         # (BatteryState, FailsafeConfig, batt_level) for which the battery check has
         # nothing to do until one of them changes: no level to raise and no voltage
         # timer running (then its answer does not depend on the time; BatteryState
@@ -143,6 +160,10 @@ class Failsafes:
         f = self.fence
         if f.enabled or f.breaches:
             out = self._add(out, f.check(nav))
+        if nav.armed:
+            out = self._add(out, self.crash.check(nav, t_s, self.cfg.crash_check))
+        elif self.crash.since is not None or self.crash.vf is not None:
+            self.crash.reset()
         return out
 
     @staticmethod
@@ -275,6 +296,73 @@ class Failsafes:
     @property
     def position_ok(self) -> bool:
         return not self.ekf_active
+
+
+def thrust_axis_error_cos(phi_d: float, theta_d: float, phi: float, theta: float) -> float:
+    """cos of the angle between the thrust axis of the target attitude (phi_d, theta_d)
+    and the measured one (AC_AttitudeControl's thrust error angle): the body z axis of
+    Eq. 1 is (sin th cos ph, -sin ph, cos th cos ph) turned by psi, the same for both."""
+    return math.cos(phi_d) * math.cos(phi) * math.cos(theta_d - theta) + math.sin(phi_d) * math.sin(phi)
+
+
+class CrashCheck:
+    """Copter::crash_check: the vehicle has crashed (it lies tilted, out of the attitude
+    control's reach, and does not move) when, armed and not landed in a mode that
+    allows the check, it leans over 15 deg, is over 30 deg off its attitude target,
+    moves slower than 10 m/s and accelerates less than 3 m/s^2 (1 Hz low-pass), all of it
+    for 2 s: then it disarms ("Crash: Disarming"). The attitude target is the control's
+    status (nav.ctrl: common.messages.ControlStatus) of the previous step."""
+
+    def __init__(self):
+        self.since = None          # sim time the conditions began to hold
+        self.vf = None             # (vx, vy, vz) low-passed at 1 Hz, for the acceleration
+        self._t = None
+        self.accel_mps2 = 0.0      # |the 1 Hz filtered acceleration| of the last step
+
+    def reset(self) -> None:
+        self.since = self.vf = self._t = None
+        self.accel_mps2 = 0.0
+
+    def _accel(self, m, t: float) -> float:
+        """|a| low-passed at 1 Hz: for v_f the first-order low-pass of v, (v - v_f) / tau
+        is the same low-pass of dv/dt."""
+        vf = self.vf
+        if vf is None or self._t is None or t <= self._t:
+            self.vf, self._t = (m.vx, m.vy, m.vz), t
+            return self.accel_mps2
+        tau = CRASH_CHECK_ACCEL_TAU_S
+        k = (t - self._t) / (tau + t - self._t)
+        fx, fy, fz = vf[0] + k * (m.vx - vf[0]), vf[1] + k * (m.vy - vf[1]), vf[2] + k * (m.vz - vf[2])
+        self.vf, self._t = (fx, fy, fz), t
+        self.accel_mps2 = math.sqrt((m.vx - fx) ** 2 + (m.vy - fy) ** 2 + (m.vz - fz) ** 2) / tau
+        return self.accel_mps2
+
+    def check(self, nav, t: float, enabled: bool) -> FailsafeAction | None:
+        m = nav.m
+        a = self._accel(m, t)
+        c = getattr(nav, "ctrl", None)
+        if not enabled or nav.landed or c is None or not MODES[nav.mode].crash_check:
+            self.since = None
+            return None
+        # the error is at most |d phi| + |d theta| (rotations compose): most steps stop here
+        if abs(c.phi_d - m.phi) + abs(c.theta_d - m.theta) <= _DEV_RAD or a >= CRASH_CHECK_ACCEL_MAX_MPS2 or \
+                math.cos(m.phi) * math.cos(m.theta) >= _COS_LEAN or \
+                m.vx * m.vx + m.vy * m.vy + m.vz * m.vz >= CRASH_CHECK_SPEED_MAX_MPS ** 2:
+            self.since = None
+            return None
+        cos_err = thrust_axis_error_cos(c.phi_d, c.theta_d, m.phi, m.theta)
+        if cos_err >= _COS_DEV:
+            self.since = None
+            return None
+        if self.since is None:
+            self.since = t
+        if t - self.since < CRASH_CHECK_TRIGGER_S:
+            return None
+        self.since = None
+        err = math.degrees(math.acos(max(-1.0, cos_err)))
+        text = (f"Crash: Disarming: AngErr={err:.0f}>{CRASH_CHECK_ANGLE_DEVIATION_DEG:.0f}, "
+                f"Accel={a:.1f}<{CRASH_CHECK_ACCEL_MAX_MPS2:.1f}")
+        return FailsafeAction("crash", ACT_NONE, True, (FailsafeTriggered("crash", text, Severity.EMERGENCY),))
 
 
 class FenceMonitor:

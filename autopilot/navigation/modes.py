@@ -19,6 +19,7 @@ class ModeRule:
     requires_position: bool = True    # Mode::requires_GPS (uqh has no pilot: its STABILIZE holds a position)
     autopilot: bool = True        # Mode::is_autopilot (FS_OPTIONS "continue in pilot controlled modes")
     landing: bool = False         # Mode::is_landing (FS_OPTIONS "continue if landing")
+    crash_check: bool = True      # Mode::crash_check_enabled (ArduCopter: off in ACRO, FLIP, THROW; uqh has none)
 
 
 MODES = {

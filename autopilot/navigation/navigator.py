@@ -87,6 +87,7 @@ class Navigator:
         self.land = LandDetector()
         self.failsafes = Failsafes()
         self.battery = None              # common.messages.BatteryState (None: not measured)
+        self.ctrl = None                 # common.messages.ControlStatus of the last step (crash check)
         self.rally: list = []            # common.mission.RallyPoint
         self.rtl = None                  # RTL state while returning (RTL mode or an RTL item)
         self._then = None
