@@ -17,8 +17,9 @@ from uqh_sitl.scenario import load_scenario
 def drawn(monkeypatch):
     calls = []
 
-    def fake(scn, a, out, margin=5.0, Ts=1.0):
-        calls.append({"name": scn.name, "margin": margin, "Ts": Ts, "rows": len(a), "obstacles": len(scn.obstacles)})
+    def fake(scn, a, out, margin=5.0, Ts=1.0, crash=None):
+        calls.append({"name": scn.name, "margin": margin, "Ts": Ts, "rows": len(a), "obstacles": len(scn.obstacles),
+                      "crash": crash})
     monkeypatch.setattr(gplot, "plot_report", fake)
     return calls
 
@@ -39,7 +40,15 @@ def _folder(tmp_path, summary_extra, drop=()):
 
 def test_folder_plot_takes_ts_margin_and_name_from_the_report(tmp_path, drawn):
     gplot.plot(_folder(tmp_path, {"gd_ts_s": 0.25, "avd_margin_m": 7.5}), tmp_path / "out")
-    assert drawn == [{"name": "paper-2", "margin": 7.5, "Ts": 0.25, "rows": 50, "obstacles": 3}]
+    assert drawn == [{"name": "paper-2", "margin": 7.5, "Ts": 0.25, "rows": 50, "obstacles": 3, "crash": None}]
+
+
+def test_folder_plot_marks_the_reports_crash(tmp_path, drawn):
+    crash = {"t_s": 16.496, "x_m": 94.04, "y_m": 56.58, "vz_mps": -13.95, "vh_mps": 9.9, "tilt_deg": 24.2}
+    gplot.plot(_folder(tmp_path, {"outcome": "crash", "crash": crash}), tmp_path / "out")
+    assert drawn[-1]["crash"] == crash
+    gplot.plot(_folder(tmp_path, {"outcome": "crash", "crash": {"t_s": "soon"}}), tmp_path / "out")
+    assert drawn[-1]["crash"] is None          # not a crash record: nothing marked
 
 
 def test_a_report_that_does_not_say_uses_the_defaults_and_says_so(tmp_path, drawn, capsys):
@@ -66,7 +75,7 @@ def test_tlog_plot_takes_ts_and_margin_from_its_param_values_and_the_name_from_t
     _folder(tmp_path, {"gd_ts_s": 0.9})
     _tlog(tmp_path / "flight.tlog", ts=0.25, margin=6.0)
     gplot.plot(tmp_path / "flight.tlog", tmp_path / "out")
-    assert drawn == [{"name": "paper-2", "margin": 6.0, "Ts": 0.25, "rows": 30, "obstacles": 0}]
+    assert drawn == [{"name": "paper-2", "margin": 6.0, "Ts": 0.25, "rows": 30, "obstacles": 0, "crash": None}]
 
 
 def test_a_lone_tlog_is_named_by_its_file(tmp_path, drawn, capsys):

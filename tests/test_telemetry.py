@@ -285,7 +285,9 @@ def fetch(v, name=b"@PARAM/param.pck", burst=239):
     assert all(p["opcode"] == F.OP_ACK for p in parts) and parts[-1]["burst"] == 1
     assert [p["seq"] for p in parts] == list(range(2, 2 + len(parts)))
     data = b"".join(p["data"] for p in parts)
-    assert ftp(v, F.OP_TERMINATE, 9, 1)[0]["opcode"] == F.OP_ACK
+    # (the next sequence number after the burst's last reply: a fixed one would repeat a
+    # burst reply's once the table grows a block, and be answered as a re-sent request)
+    assert ftp(v, F.OP_TERMINATE, parts[-1]["seq"] + 1, 1)[0]["opcode"] == F.OP_ACK
     return data, size
 
 
