@@ -162,7 +162,7 @@ class Failsafes:
             out = self._add(out, f.check(nav))
         if nav.armed:
             out = self._add(out, self.crash.check(nav, t_s, self.cfg.crash_check))
-        elif self.crash.since is not None or self.crash.vf is not None:
+        elif self.crash.filtering:
             self.crash.reset()
         return out
 
@@ -315,43 +315,51 @@ class CrashCheck:
 
     def __init__(self):
         self.since = None          # sim time the conditions began to hold
-        self.vf = None             # (vx, vy, vz) low-passed at 1 Hz, for the acceleration
-        self._t = None
-        self.accel_mps2 = 0.0      # |the 1 Hz filtered acceleration| of the last step
+        self.filtering = False      # the velocity is being low-passed at 1 Hz (_fx, _fy, _fz)
+        self._fx = self._fy = self._fz = 0.0
+        self._t = 0.0
+        self._dt = self._k = 0.0   # the last step and its filter gain
 
     def reset(self) -> None:
-        self.since = self.vf = self._t = None
-        self.accel_mps2 = 0.0
+        self.since = None
+        self.filtering = False
 
-    def _accel(self, m, t: float) -> float:
-        """|a| low-passed at 1 Hz: for v_f the first-order low-pass of v, (v - v_f) / tau
-        is the same low-pass of dv/dt."""
-        vf = self.vf
-        if vf is None or self._t is None or t <= self._t:
-            self.vf, self._t = (m.vx, m.vy, m.vz), t
-            return self.accel_mps2
-        tau = CRASH_CHECK_ACCEL_TAU_S
-        k = (t - self._t) / (tau + t - self._t)
-        fx, fy, fz = vf[0] + k * (m.vx - vf[0]), vf[1] + k * (m.vy - vf[1]), vf[2] + k * (m.vz - vf[2])
-        self.vf, self._t = (fx, fy, fz), t
-        self.accel_mps2 = math.sqrt((m.vx - fx) ** 2 + (m.vy - fy) ** 2 + (m.vz - fz) ** 2) / tau
-        return self.accel_mps2
+    def accel_mps2(self, m) -> float:
+        """|a| low-passed at 1 Hz, after this step's filter update: for v_f the first-order
+        low-pass of v, (v - v_f) / tau is the same low-pass of dv/dt."""
+        if not self.filtering:
+            return 0.0
+        return math.sqrt((m.vx - self._fx) ** 2 + (m.vy - self._fy) ** 2 + (m.vz - self._fz) ** 2) / \
+            CRASH_CHECK_ACCEL_TAU_S
 
     def check(self, nav, t: float, enabled: bool) -> FailsafeAction | None:
         m = nav.m
-        a = self._accel(m, t)
-        c = getattr(nav, "ctrl", None)
-        if not enabled or nav.landed or c is None or not MODES[nav.mode].crash_check:
-            self.since = None
-            return None
+        # the velocity's 1 Hz low-pass, every step (plain floats: this runs at 250 Hz)
+        if not self.filtering or t <= self._t:
+            if not self.filtering:
+                self._fx, self._fy, self._fz = m.vx, m.vy, m.vz
+                self.filtering = True
+            self._t = t
+        else:
+            dt = t - self._t
+            if dt != self._dt:
+                self._dt, self._k = dt, dt / (CRASH_CHECK_ACCEL_TAU_S + dt)
+            k = self._k
+            self._fx += k * (m.vx - self._fx)
+            self._fy += k * (m.vy - self._fy)
+            self._fz += k * (m.vz - self._fz)
+            self._t = t
+        c = nav.ctrl
         # the error is at most |d phi| + |d theta| (rotations compose): most steps stop here
-        if abs(c.phi_d - m.phi) + abs(c.theta_d - m.theta) <= _DEV_RAD or a >= CRASH_CHECK_ACCEL_MAX_MPS2 or \
+        if c is None or abs(c.phi_d - m.phi) + abs(c.theta_d - m.theta) <= _DEV_RAD or not enabled or \
+                nav.landed or not MODES[nav.mode].crash_check or \
                 math.cos(m.phi) * math.cos(m.theta) >= _COS_LEAN or \
                 m.vx * m.vx + m.vy * m.vy + m.vz * m.vz >= CRASH_CHECK_SPEED_MAX_MPS ** 2:
             self.since = None
             return None
+        a = self.accel_mps2(m)
         cos_err = thrust_axis_error_cos(c.phi_d, c.theta_d, m.phi, m.theta)
-        if cos_err >= _COS_DEV:
+        if a >= CRASH_CHECK_ACCEL_MAX_MPS2 or cos_err >= _COS_DEV:
             self.since = None
             return None
         if self.since is None:
