@@ -349,7 +349,7 @@ class CrashCheck:
             self._fy += k * (m.vy - self._fy)
             self._fz += k * (m.vz - self._fz)
             self._t = t
-        c = nav.ctrl
+        c = getattr(nav, "ctrl", None)    # (a navigator without a control status: no check)
         # the error is at most |d phi| + |d theta| (rotations compose): most steps stop here
         if c is None or abs(c.phi_d - m.phi) + abs(c.theta_d - m.theta) <= _DEV_RAD or not enabled or \
                 nav.landed or not MODES[nav.mode].crash_check or \
