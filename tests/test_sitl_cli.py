@@ -111,3 +111,17 @@ def test_bundled_scenarios_load():
     assert len(load_scenario("paper-2").obstacles) == 3
     with pytest.raises(ScenarioError):
         load_scenario("paper-9")
+
+
+def test_a_southern_home_with_a_negative_latitude_is_a_value_not_a_flag():
+    # ArduPilot's default site (CMAC) is -35.36,149.16,584: argparse alone reads it as a flag
+    from uqh_sitl.process import build_parser
+    a = build_parser().parse_args(["--home", "-35.363261,149.165230,584", "--seed", "-1",
+                                   "--position-lost-at", "-.5"])
+    assert (a.home, a.seed, a.position_lost_at) == ("-35.363261,149.165230,584", -1, "-.5")
+    from groundstation.cli import build_parser as gcs_parser
+    g = gcs_parser().parse_args(["fly", "paper-1", "--seed", "-2", "--timeout", "-1e-3"])
+    assert (g.seed, g.timeout) == (-2, -1e-3)
+    # a flag after a flag is still a flag
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["--home", "--seed", "1"])

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 import enum
+import re
+import sys
 
 EXIT_OK = 0            # the job was done (a flight: goal reached and landed)
 EXIT_BAD_INPUT = 2     # a bad flag, file or value, or no vehicle: one line on stderr
@@ -25,6 +27,39 @@ class Outcome(enum.StrEnum):
         return EXIT_OK if self is Outcome.GOAL_REACHED else EXIT_NOT_REACHED
 
 
+# a flag's value that starts with a minus sign and a digit: a negative number or a list of
+# numbers ("--home -35.36,149.16,584", ArduPilot's default site); argparse takes it for a flag
+_NEGATIVE_VALUE = re.compile(r"^-\.?\d[\d.,eE+\-]*$")
+
+
 class OneLineParser(argparse.ArgumentParser):
     def error(self, message):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+    def parse_known_args(self, args=None, namespace=None):
+        """As argparse, with a negative number (or number list) after a flag that takes a
+        value read as that value: `--home -35.36,149.16,584` = `--home=-35.36,149.16,584`."""
+        args = list(sys.argv[1:] if args is None else args)
+        takes = _value_flags(self)
+        out, i = [], 0
+        while i < len(args):
+            a = args[i]
+            if a in takes and i + 1 < len(args) and _NEGATIVE_VALUE.match(args[i + 1]):
+                out.append(f"{a}={args[i + 1]}")
+                i += 2
+                continue
+            out.append(a)
+            i += 1
+        return super().parse_known_args(out, namespace)
+
+
+def _value_flags(parser: argparse.ArgumentParser) -> set:
+    """The long flags of a parser and its sub-commands that take a value."""
+    out = set()
+    for act in parser._actions:
+        if isinstance(act, argparse._SubParsersAction):
+            for sub in act.choices.values():
+                out |= _value_flags(sub)
+        elif act.nargs != 0:
+            out.update(o for o in act.option_strings if o.startswith("--"))
+    return out
