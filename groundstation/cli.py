@@ -16,7 +16,9 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -390,10 +392,28 @@ def build_parser():
     return ap
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP (a `kill`, `timeout`, a closed terminal): taken as Ctrl-C is, so
+    `fly` stops its children and removes its temporary folder on every way out."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _terminate(signum, _frame):
+    for sig in (signal.SIGTERM, signal.SIGHUP):     # once: a second one must not cut the clean-up short
+        signal.signal(sig, signal.SIG_IGN)
+    raise Terminated(signum)
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if not hasattr(args, "timeout"):
         args.timeout = 5.0
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGTERM, signal.SIGHUP):
+            signal.signal(sig, _terminate)
     try:
         rc = args.func(args)
         sys.stdout.flush()          # here, not at exit: a closed pipe must end quietly too
@@ -402,9 +422,11 @@ def main(argv=None) -> int:
         return _broken_pipe()
     except (GcsError, FormatError, LinkError, OSError) as e:
         return fail(str(e))
-    except KeyboardInterrupt:
-        print("uqh-gcs: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        signum = getattr(e, "signum", signal.SIGINT)
+        print(f"uqh-gcs: {'interrupted' if signum == signal.SIGINT else 'terminated'} "
+              f"({signal.Signals(signum).name})", file=sys.stderr)
+        return 128 + signum          # the shell's convention: 130 Ctrl-C, 143 SIGTERM, 129 SIGHUP
 
 
 def _broken_pipe() -> int:

@@ -253,7 +253,8 @@ def test_vehicle_commands(tmp_path):
         assert gcs("disarm", "--force", "--connect", url).returncode == 0
 
 
-def test_fly_stops_its_processes_on_ctrl_c(tmp_path):
+@pytest.mark.parametrize("signame,rc", [("SIGINT", 130), ("SIGTERM", 143), ("SIGHUP", 129)])
+def test_fly_stops_its_processes_and_removes_its_folder_on_ctrl_c_kill_and_hangup(tmp_path, signame, rc):
     import signal
     p = subprocess.Popen([sys.executable, "-m", "groundstation.cli", "fly", "--speed", "1", "--out",
                           str(tmp_path / "o")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -265,8 +266,14 @@ def test_fly_stops_its_processes_on_ctrl_c(tmp_path):
             line = p.stderr.readline()
         children = _children(p.pid)             # the simulator and the autopilot it started
         assert len(children) == 2, children
-        p.send_signal(signal.SIGINT)
-        assert p.wait(30) == 130
+        args = open(f"/proc/{children[0]}/cmdline").read().split("\0") + \
+            open(f"/proc/{children[1]}/cmdline").read().split("\0")
+        folder = next(a for a in args if "uqh-fly-" in a and "/" in a and not a.endswith(".csv"))
+        assert os.path.isdir(folder)
+        p.send_signal(getattr(signal, signame))
+        assert p.wait(30) == rc
+        assert signame.replace("SIGINT", "interrupted").replace("SIGTERM", "terminated").replace(
+            "SIGHUP", "terminated") in p.stderr.read()
     finally:
         if p.poll() is None:
             p.kill()
@@ -274,6 +281,7 @@ def test_fly_stops_its_processes_on_ctrl_c(tmp_path):
     for c in alive:                              # do not leave them to the next test
         os.kill(c, signal.SIGKILL)
     assert alive == []
+    assert not os.path.exists(folder)
 
 
 def _children(pid):
