@@ -100,15 +100,20 @@ class Zones:
     """The union of the safety zones of a scenario's obstacles, with the shortest paths
     around it."""
 
-    def __init__(self, obstacles, margin_m: float = 5.0):
+    def __init__(self, obstacles, margin_m: float = 5.0, gap_m: float = 0.0):
         self.obstacles = list(obstacles)
         self.margin_m = margin_m
+        self.gap_m = gap_m
         self.union = unary_union([obstacle_geometry(o, margin_m) for o in self.obstacles]) \
             if self.obstacles else ShPolygon()
         core_r = max(margin_m - CORE_EPS_M, 0.0)
         self.core = unary_union([obstacle_geometry(o, core_r) if core_r > 0 else
                                  obstacle_geometry(o, 0.0).buffer(-CORE_EPS_M)
                                  for o in self.obstacles]) if self.obstacles else ShPolygon()
+        self.bridges = _gap_bridges(self.union, gap_m)
+        if self.bridges:
+            self.union = unary_union([self.union, *self.bridges])
+            self.core = unary_union([self.core, *[b.buffer(-CORE_EPS_M) for b in self.bridges]])
         shapely.prepare(self.core)
         shapely.prepare(self.union)
         self.nodes = self._convex_vertices()
@@ -193,6 +198,28 @@ class Zones:
         return [tuple(pts[k]) for k in reversed(seq)]
 
 
+def _gap_bridges(union, gap_m: float) -> list:
+    """Passages narrower than gap_m between separate zone regions, closed as the
+    autopilot closes them (AVD_GAP, autopilot/avoidance/zones.py `gap_bridges`, not
+    shared): for each pair of regions closer than gap_m, the convex hull of the parts
+    of each within gap_m of the other. A notch of one region stays open."""
+    if gap_m <= 0.0:
+        return []
+    regions = _polygons(union)
+    out = []
+    for i in range(len(regions)):
+        for j in range(i + 1, len(regions)):
+            A, B = regions[i], regions[j]
+            if A.distance(B) >= gap_m:
+                continue
+            near = unary_union([A.intersection(B.buffer(gap_m, quad_segs=QUAD_SEGS)),
+                                B.intersection(A.buffer(gap_m, quad_segs=QUAD_SEGS))])
+            hull = near.convex_hull
+            if hull.area > 1e-6:
+                out.append(hull)
+    return out
+
+
 def _dijkstra(W: np.ndarray, s: int, t: int):
     """Predecessors on a shortest s -> t path in the dense weight matrix W (inf: no
     edge), or None if t is unreachable."""
@@ -255,12 +282,19 @@ def reference_route(scn, margin_m: float = 5.0, zones: Zones | None = None) -> R
 
 
 def kinematic_profile(route, speed_mps: float, accel_mps2: float = 3.0, bank_deg: float = 35.0,
-                      wp_radius_m: float = 2.0, waypoint_vertex=None, ds_m: float = 0.05):
+                      wp_radius_m: float = 2.0, waypoint_vertex=None, ds_m: float = 0.05,
+                      seg_speeds_mps=None):
     """Arc length s (m) and speed v (m/s) samples of the kinematic reference along a
-    route (see the module docstring)."""
+    route (see the module docstring). seg_speeds_mps: a speed limit per route segment
+    (per-leg speeds, `leg_segment_speeds`) instead of the one speed_mps: the point mass
+    is at most each segment's limit on it, and changes speed at `accel_mps2` before and
+    after (braking to a slower leg before its start, accelerating after it)."""
     r = np.asarray(route, dtype=float)
     seg = np.hypot(*np.diff(r, axis=0).T)
     keep = np.concatenate([[True], seg > 1e-9])       # drop repeated points
+    if seg_speeds_mps is not None:
+        seg_speeds_mps = np.asarray(seg_speeds_mps, dtype=float)[keep[1:]]
+        speed_mps = float(seg_speeds_mps.max()) if len(seg_speeds_mps) else float(speed_mps)
     r = r[keep]
     wpv = np.asarray(waypoint_vertex if waypoint_vertex is not None else [False] * len(keep))[keep]
     seg = np.hypot(*np.diff(r, axis=0).T)
@@ -286,7 +320,40 @@ def kinematic_profile(route, speed_mps: float, accel_mps2: float = 3.0, bank_deg
     v = np.full(s.shape, float(speed_mps))
     for sk, vk in caps:
         v = np.minimum(v, np.sqrt(vk * vk + 2.0 * accel_mps2 * np.abs(s - sk)))
+    if seg_speeds_mps is not None:
+        # the envelope of a piecewise limit: min over segments of sqrt(c^2 + 2 a d(s, segment))
+        for a0, a1, c in zip(s_v[:-1], s_v[1:], seg_speeds_mps):
+            d = np.maximum(np.maximum(a0 - s, s - a1), 0.0)
+            v = np.minimum(v, np.sqrt(c * c + 2.0 * accel_mps2 * d))
     return s, v
+
+
+def leg_segment_speeds(ref, scn, climb_mps: float | None = None, descent_mps: float | None = None) -> list:
+    """The speed limit of each segment of the reference route: its mission leg's speed
+    (the leg that ends at the next waypoint, scn.waypoint_speed), reduced where the
+    leg's altitude step cannot be flown in the leg's horizontal length at climb_mps up
+    or descent_mps down (as ArduCopter reduces the horizontal speed so that both arrive
+    together, WPNAV_SPEED_UP / WPNAV_SPEED_DN; None: no vertical limit)."""
+    route, wpv = ref.route, ref.waypoint_vertex
+    seg = [math.dist(a, b) for a, b in zip(route[:-1], route[1:])]
+    leg_of, k = [], 1
+    for j in range(len(seg)):
+        leg_of.append(k)
+        if wpv[j + 1]:
+            k += 1
+    n_legs = max(leg_of) if leg_of else 0
+    leg_len = [0.0] * (n_legs + 1)
+    for j, L in zip(leg_of, seg):
+        leg_len[j] += L
+    caps = [0.0] * (n_legs + 1)
+    for j in range(1, n_legs + 1):
+        v = scn.waypoint_speed(j)
+        dz = scn.waypoint_alt(j) - scn.waypoint_alt(j - 1)
+        lim = climb_mps if dz > 0 else descent_mps
+        if lim and abs(dz) > 1e-9 and leg_len[j] > 0:
+            v = min(v, lim * leg_len[j] / abs(dz))
+        caps[j] = v
+    return [caps[j] for j in leg_of]
 
 
 def profile_time_s(s, v, s_end: float | None = None) -> float:
@@ -302,6 +369,99 @@ def profile_time_s(s, v, s_end: float | None = None) -> float:
 
 # ------------------------------------------------------------------------------- verdict
 
+GROUND_Z_M = 0.05          # a sample this low after take-off is on the ground
+AIRBORNE_Z_M = 0.5         # take-off: the first sample above this
+LANDING_MAX_DOWN_MPS = 2.0  # a touch-down faster than this (or the two below) is an impact
+LANDING_MAX_HORIZ_MPS = 1.0
+LANDING_MAX_TILT_DEG = 30.0
+
+
+@dataclass
+class FlightState:
+    """True state samples at their own times (e.g. a run's 50 Hz rows, report.COLUMNS):
+    t (s), x, y, z (m, ENU), vx, vy, vz (m/s), roll, pitch (rad) as arrays; z, vz, roll
+    and pitch may be None (not checked)."""
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    z: np.ndarray | None = None
+    vz: np.ndarray | None = None
+    roll: np.ndarray | None = None
+    pitch: np.ndarray | None = None
+
+    @classmethod
+    def from_rows(cls, rows) -> "FlightState":
+        """From `uqh_sitl.run.RunResult.rows` (t, x, y, z, vx, vy, vz, roll, pitch, ...)."""
+        a = np.array([r[:9] for r in rows], dtype=float).reshape(-1, 9)
+        return cls(t=a[:, 0], x=a[:, 1], y=a[:, 2], z=a[:, 3], vx=a[:, 4], vy=a[:, 5], vz=a[:, 6],
+                   roll=a[:, 7], pitch=a[:, 8])
+
+    @classmethod
+    def from_positions(cls, t, xs, ys, zs=None) -> "FlightState":
+        """Velocities by backward differences of the positions (the first sample: 0);
+        no attitude."""
+        t, xs, ys = (np.asarray(a, dtype=float) for a in (t, xs, ys))
+
+        def rate(p):
+            r = np.zeros_like(p)
+            if len(p) > 1:
+                r[1:] = np.diff(p) / np.maximum(np.diff(t), 1e-12)
+            return r
+        z = np.asarray(zs, dtype=float) if zs is not None else None
+        return cls(t=t, x=xs, y=ys, vx=rate(xs), vy=rate(ys), z=z, vz=rate(z) if z is not None else None)
+
+    def tilt_deg(self) -> np.ndarray | None:
+        if self.roll is None or self.pitch is None:
+            return None
+        return np.degrees(np.arccos(np.clip(np.cos(self.roll) * np.cos(self.pitch), -1.0, 1.0)))
+
+
+@dataclass
+class GroundContact:
+    t_s: float
+    xy: tuple
+    down_mps: float          # vertical speed into the ground (positive down)
+    horiz_mps: float
+    tilt_deg: float | None
+    final_landing: bool      # the contact that lasts to the end, at the goal
+    hard: bool               # faster or more tilted than a landing
+
+
+def ground_contacts(st: FlightState, goal_points, goal_tol_m: float = 3.0) -> list:
+    """Every touch-down after take-off (a sample below GROUND_Z_M after the first one above
+    AIRBORNE_Z_M), with the speeds and tilt at the touch-down (the worse of the last sample
+    in the air and the first on the ground: the simulator's ground stops the vehicle)."""
+    if st.z is None or len(st.z) == 0:
+        return []
+    z = st.z
+    up = np.nonzero(z > AIRBORNE_Z_M)[0]
+    if not len(up):
+        return []
+    k_to = int(up[0])
+    low = z < GROUND_Z_M
+    low[:k_to] = False
+    starts = np.nonzero(low & ~np.concatenate([[False], low[:-1]]))[0]
+    vh = np.hypot(st.vx, st.vy)
+    vz = st.vz if st.vz is not None else np.zeros_like(z)
+    tilt = st.tilt_deg()
+    out = []
+    for i in starts:
+        i = int(i)
+        k = [max(i - 1, 0), i]
+        down = float(max(-vz[k[0]], -vz[k[1]], 0.0))
+        hz = float(max(vh[k[0]], vh[k[1]]))
+        tl = float(max(tilt[k[0]], tilt[k[1]])) if tilt is not None else None
+        xy = (float(st.x[i]), float(st.y[i]))
+        lasts = bool(low[i:].all())
+        at_goal = min(math.dist(xy, g) for g in goal_points) <= goal_tol_m
+        hard = down > LANDING_MAX_DOWN_MPS or hz > LANDING_MAX_HORIZ_MPS or \
+            (tl is not None and tl > LANDING_MAX_TILT_DEG)
+        out.append(GroundContact(float(st.t[i]), xy, down, hz, tl, lasts and at_goal, hard))
+    return out
+
+
 @dataclass
 class WaypointPass:
     index: int               # index in scn.path
@@ -310,6 +470,9 @@ class WaypointPass:
     in_zone: bool
     passed_t_s: float | None  # first in-order pass
     closest_m: float         # closest approach to the waypoint or target, whole flight
+    alt_m: float | None = None       # the waypoint's altitude (heights given)
+    alt_error_m: float | None = None  # height - altitude at the pass, or the smallest |error|
+    #                                   within wp_radius after the previous pass (signed)
 
 
 @dataclass
@@ -337,12 +500,24 @@ class Verdict:
     time_ratio_pure: float | None
     time_ratio_kin: float | None
     ref_route: list | None = field(default=None, repr=False)
+    ground_contacts: list = field(default_factory=list)   # GroundContact after take-off
+    ground_impact: bool = False      # a contact that is not the final landing, or a hard one
+    max_speed_excess_mps: float | None = None   # max over samples of speed - the leg's speed
+    speed_excess_t_s: float | None = None
+    max_tilt_deg: float | None = None
+    max_alt_error_m: float | None = None        # max |height - altitude| at the passes
+    goal_alt_error_m: float | None = None
+    outcome: str | None = None
 
     def summary(self) -> dict:
         d = {k: getattr(self, k) for k in (
             "passed", "collided", "min_clearance_m", "n_passed_in_order", "all_waypoints_in_order",
             "goal_reached", "flown_length_m", "ref_length_m", "length_ratio", "flown_time_s",
-            "ref_time_pure_s", "ref_time_kin_s", "time_ratio_pure", "time_ratio_kin")}
+            "ref_time_pure_s", "ref_time_kin_s", "time_ratio_pure", "time_ratio_kin",
+            "ground_impact", "max_speed_excess_mps", "max_tilt_deg", "max_alt_error_m", "goal_alt_error_m")}
+        d["n_ground_contacts"] = len(self.ground_contacts)
+        hard = [c for c in self.ground_contacts if c.hard or not c.final_landing]
+        d["impact_down_mps"] = max((c.down_mps for c in hard), default=None)
         d["reasons"] = list(self.reasons)
         return d
 
@@ -351,26 +526,46 @@ def judge(scn, xs, ys, zs=None, t=None, wp_radius=2.0, margin=5.0, speed=None, a
           dt_s: float = 0.004, bank_deg: float = 35.0, goal_tol_m: float = 3.0,
           min_clearance_all_m: float = 3.0, max_length_ratio: float = 1.4,
           max_time_ratio: float = 1.3, body_radius_m: float = BODY_RADIUS_M,
-          zones: Zones | None = None, ref: Reference | None = None) -> Verdict:
+          zones: Zones | None = None, ref: Reference | None = None,
+          state: FlightState | None = None, outcome: str | None = None,
+          alt_tol_m: float = 1.0, speed_tol_mps: float = 1.0, angle_max_deg: float | None = None,
+          climb_mps: float | None = None, descent_mps: float | None = None,
+          gap_m: float = 0.0) -> Verdict:
     """Judge one flight. xs, ys (m, ENU): true horizontal positions; zs (m, up): optional
     heights at the same samples; t (s): sample times, default (k + 1) * dt_s (the
     positions `run_scenario` records after each 4 ms exchange step). speed (m/s):
-    commanded speed, default scn.speed; accel (m/s^2): WPNAV_ACCEL.
+    commanded speed, default scn.speed (a scenario with per-waypoint speeds is judged at
+    each leg's speed, scn.waypoint_speed); accel (m/s^2): WPNAV_ACCEL.
+    state: the true state at its own times (FlightState, e.g. the run's rows), default
+    from the positions by differences. outcome: the run's own outcome, only ever a reason
+    more to fail ("crash", "collision"), never a reason to pass.
 
-    `passed` is true when there is no collision, every waypoint is passed in order, the
-    goal is reached (final position within goal_tol_m of the goal or its target), the
-    minimum clearance is >= min_clearance_all_m, and the length ratio and the kinematic
-    time ratio are at most max_length_ratio and max_time_ratio; `reasons` says which
-    failed. The 95 % figures (clearance >= 4 m, length ratio <= 1.25) are fleet targets
-    checked by the caller on the numbers here."""
+    `passed` is true when there is no collision, no ground contact after take-off other
+    than a gentle final landing at the goal (<= 2 m/s down, <= 1 m/s horizontal, <= 30 deg
+    tilt), every waypoint is passed in order (within wp_radius horizontally and, with
+    heights, within alt_tol_m of its altitude), the goal is reached (final position within
+    goal_tol_m of the goal or its target; with heights, passed within alt_tol_m of its
+    altitude), the horizontal speed is at most the current leg's speed + speed_tol_mps at
+    every sample (the leg whose waypoint is next in the passage order), the tilt at most
+    angle_max_deg at every sample (when given and the state has attitude), the minimum
+    clearance is >= min_clearance_all_m, and the length ratio and the kinematic time ratio
+    are at most max_length_ratio and max_time_ratio; `reasons` says which failed. The
+    kinematic reference flies each leg at its speed, slower where climb_mps / descent_mps
+    cannot make the leg's altitude step in its length. gap_m: the autopilot's AVD_GAP
+    (passages narrower than it are closed in the reference too). The 95 % figures
+    (clearance >= 4 m, length ratio <= 1.25) are fleet targets checked by the caller."""
     xs = np.asarray(xs, dtype=float)
     ys = np.asarray(ys, dtype=float)
     n = len(xs)
     t = np.asarray(t, dtype=float) if t is not None else (np.arange(n) + 1) * dt_s
     speed = float(speed if speed is not None else scn.speed)
-    zones = zones or Zones(scn.obstacles, margin)
+    zones = zones or Zones(scn.obstacles, margin, gap_m)
     ref = ref or reference_route(scn, margin, zones)
+    zs = np.asarray(zs, dtype=float) if zs is not None else None
+    st = state if state is not None else FlightState.from_positions(t, xs, ys, zs)
     reasons = []
+    if outcome in ("crash", "collision"):
+        reasons.append(f"outcome {outcome}")
 
     # clearance and collision
     clear = [obstacle_distance_m(o, xs, ys) for o in scn.obstacles]
@@ -385,28 +580,69 @@ def judge(scn, xs, ys, zs=None, t=None, wp_radius=2.0, margin=5.0, speed=None, a
     elif min_clear < min_clearance_all_m:
         reasons.append(f"clearance {min_clear:.2f} m < {min_clearance_all_m:g} m")
 
+    # the ground, from the trajectory alone
+    goal, gtgt = tuple(scn.path[-1]), ref.targets[-1]
+    contacts = ground_contacts(st, [goal, gtgt], goal_tol_m)
+    impact = False
+    for c in contacts:
+        how = (f"{c.down_mps:.1f} m/s down, {c.horiz_mps:.1f} m/s horizontal"
+               + (f", tilt {c.tilt_deg:.0f} deg" if c.tilt_deg is not None else ""))
+        if not c.final_landing:
+            impact = True
+            reasons.append(f"ground contact at t={c.t_s:.1f} s ({c.xy[0]:.0f}, {c.xy[1]:.0f}), "
+                           f"not the final landing at the goal: {how}")
+        elif c.hard:
+            impact = True
+            reasons.append(f"hard landing at t={c.t_s:.1f} s: {how}")
+
     # waypoints in order (the earliest pass of each after the previous one: an in-order
-    # sequence of passes exists iff this greedy one finds it)
+    # sequence of passes exists iff this greedy one finds it); with heights a pass is
+    # also within alt_tol_m of the waypoint's altitude
     passes, k0, n_in_order = [], 0, 0
     for i, (wp, tgt, inz) in enumerate(zip(scn.path[1:-1], ref.targets[1:-1], ref.in_zone[:-1]), start=1):
         d = np.minimum(np.hypot(xs - wp[0], ys - wp[1]), np.hypot(xs - tgt[0], ys - tgt[1]))
         closest = float(d.min()) if n else _INF
-        ok = np.nonzero(d[k0:] <= wp_radius)[0] if n_in_order == i - 1 else []
-        if len(ok):
-            k0 += int(ok[0])
+        alt = scn.waypoint_alt(i) if zs is not None else None
+        near = d <= wp_radius
+        ok = near & (np.abs(zs - alt) <= alt_tol_m) if zs is not None else near
+        hits = np.nonzero(ok[k0:])[0] if n_in_order == i - 1 else []
+        err = None
+        if len(hits):
+            k0 += int(hits[0])
             n_in_order += 1
-            passes.append(WaypointPass(i, tuple(wp), tgt, inz, float(t[k0]), closest))
+            if zs is not None:
+                err = float(zs[k0] - alt)
+            passes.append(WaypointPass(i, tuple(wp), tgt, inz, float(t[k0]), closest, alt, err))
         else:
-            passes.append(WaypointPass(i, tuple(wp), tgt, inz, None, closest))
+            if zs is not None and n_in_order == i - 1:
+                cand = np.nonzero(near[k0:])[0]
+                if len(cand):
+                    e = zs[k0:][cand] - alt
+                    err = float(e[np.argmin(np.abs(e))])
+            passes.append(WaypointPass(i, tuple(wp), tgt, inz, None, closest, alt, err))
     all_in_order = n_in_order == len(passes)
     if not all_in_order:
         missed = [p.index for p in passes if p.passed_t_s is None]
-        reasons.append(f"waypoint {missed[0]} not passed in order (closest {passes[missed[0] - 1].closest_m:.1f} m)")
+        w = passes[missed[0] - 1]
+        if w.alt_error_m is not None:
+            reasons.append(f"waypoint {w.index} passed {abs(w.alt_error_m):.1f} m "
+                           f"{'below' if w.alt_error_m < 0 else 'above'} its altitude {w.alt_m:g} m "
+                           f"(tolerance {alt_tol_m:g} m)")
+        else:
+            reasons.append(f"waypoint {w.index} not passed in order (closest {w.closest_m:.1f} m)")
+    errs = [abs(p.alt_error_m) for p in passes if p.passed_t_s is not None and p.alt_error_m is not None]
+    max_alt_err = max(errs) if errs else None
 
     # the goal
-    goal, gtgt = tuple(scn.path[-1]), ref.targets[-1]
     dgoal = np.minimum(np.hypot(xs - goal[0], ys - goal[1]), np.hypot(xs - gtgt[0], ys - gtgt[1]))
     arr = np.nonzero(dgoal[k0:] <= wp_radius)[0]
+    goal_alt_err = None
+    if zs is not None and len(arr):
+        e = zs[k0:][arr] - scn.waypoint_alt(len(scn.path) - 1)
+        goal_alt_err = float(e[np.argmin(np.abs(e))])
+        if abs(goal_alt_err) > alt_tol_m:
+            reasons.append(f"goal passed {abs(goal_alt_err):.1f} m {'below' if goal_alt_err < 0 else 'above'} "
+                           f"its altitude {scn.waypoint_alt(len(scn.path) - 1):g} m (tolerance {alt_tol_m:g} m)")
     if not len(arr):             # landed near, not within wp_radius: the first within goal_tol_m
         arr = np.nonzero(dgoal[k0:] <= goal_tol_m)[0]
     i_arr = k0 + int(arr[0]) if len(arr) else None
@@ -415,6 +651,29 @@ def judge(scn, xs, ys, zs=None, t=None, wp_radius=2.0, margin=5.0, speed=None, a
     if not goal_reached:
         reasons.append(f"goal not reached (final distance {final_d:.1f} m)")
 
+    # horizontal speed against the current leg's (the leg of the next waypoint to pass)
+    excess = excess_t = None
+    if len(st.t):
+        pass_t = np.array([p.passed_t_s for p in passes if p.passed_t_s is not None])
+        nxt = np.minimum(1 + np.searchsorted(pass_t, st.t, side="right"), len(scn.path) - 1)
+        lim = np.array([scn.waypoint_speed(i) for i in range(len(scn.path))])[nxt] \
+            if len(scn.path) > 1 else np.full(len(st.t), speed)
+        if not (scn.path_speed and any(v is not None for v in scn.path_speed)):
+            lim = np.full(len(st.t), speed)           # one speed for the mission (or as given)
+        over = np.hypot(st.vx, st.vy) - lim
+        k = int(np.argmax(over))
+        excess, excess_t = float(over[k]), float(st.t[k])
+        if excess > speed_tol_mps:
+            reasons.append(f"horizontal speed {over[k] + lim[k]:.1f} m/s > leg {int(nxt[k])}'s "
+                           f"{lim[k]:g} + {speed_tol_mps:g} m/s at t={excess_t:.1f} s")
+
+    # tilt
+    tilt = st.tilt_deg()
+    max_tilt = float(tilt.max()) if tilt is not None and len(tilt) else None
+    if max_tilt is not None and angle_max_deg is not None and max_tilt > angle_max_deg:
+        kt = int(np.argmax(tilt))
+        reasons.append(f"tilt {max_tilt:.1f} deg > ANGLE_MAX {angle_max_deg:g} deg at t={float(st.t[kt]):.1f} s")
+
     # move start: horizontal speed over 0.1 s
     lag = max(1, int(round(0.1 / max(float(np.median(np.diff(t))) if n > 1 else dt_s, 1e-9))))
     i_move = None
@@ -422,7 +681,7 @@ def judge(scn, xs, ys, zs=None, t=None, wp_radius=2.0, margin=5.0, speed=None, a
         v = np.hypot(xs[lag:] - xs[:-lag], ys[lag:] - ys[:-lag]) / np.maximum(t[lag:] - t[:-lag], 1e-9)
         moving = v > 0.5
         if zs is not None:
-            moving &= np.asarray(zs, dtype=float)[:-lag] > 0.9 * scn.altitude
+            moving &= zs[:-lag] > 0.9 * scn.altitude
         mv = np.nonzero(moving)[0]
         i_move = int(mv[0]) if len(mv) else None
     move_t = float(t[i_move]) if i_move is not None else None
@@ -445,8 +704,15 @@ def judge(scn, xs, ys, zs=None, t=None, wp_radius=2.0, margin=5.0, speed=None, a
         length_ratio = t_pure = t_kin = tr_pure = tr_kin = None
     else:
         length_ratio = flown / L if L > 0 else None
-        t_pure = L / speed
-        s, v = kinematic_profile(ref.route, speed, accel, bank_deg, wp_radius, ref.waypoint_vertex)
+        per_leg = bool(scn.path_speed and any(v is not None for v in scn.path_speed)) or \
+            bool(scn.path_alt and (climb_mps or descent_mps))
+        segv = leg_segment_speeds(ref, scn, climb_mps, descent_mps) if per_leg else None
+        if segv is not None:
+            t_pure = float(sum(math.dist(a, b) / v for a, b, v in zip(ref.route[:-1], ref.route[1:], segv)))
+        else:
+            t_pure = L / speed
+        s, v = kinematic_profile(ref.route, speed, accel, bank_deg, wp_radius, ref.waypoint_vertex,
+                                 seg_speeds_mps=segv)
         t_kin = profile_time_s(s, v, max(L - wp_radius, 0.0))
         tr_pure = flown_time / t_pure if flown_time is not None and t_pure > 0 else None
         tr_kin = flown_time / t_kin if flown_time is not None and t_kin > 0 else None
@@ -462,20 +728,28 @@ def judge(scn, xs, ys, zs=None, t=None, wp_radius=2.0, margin=5.0, speed=None, a
                    move_t_s=move_t, arrival_t_s=arrival_t, flown_length_m=flown, ref_length_m=L,
                    length_ratio=length_ratio, flown_time_s=flown_time, ref_time_pure_s=t_pure,
                    ref_time_kin_s=t_kin, time_ratio_pure=tr_pure, time_ratio_kin=tr_kin,
-                   ref_route=ref.route)
+                   ref_route=ref.route, ground_contacts=contacts, ground_impact=impact,
+                   max_speed_excess_mps=excess, speed_excess_t_s=excess_t, max_tilt_deg=max_tilt,
+                   max_alt_error_m=max_alt_err, goal_alt_error_m=goal_alt_err, outcome=outcome)
 
 
 def judge_run(res, **kw) -> Verdict:
     """judge() on a `uqh_sitl.run.RunResult`: its true positions at every exchange step,
-    with heights interpolated from its 50 Hz rows. Only the trajectory is used, and the
-    run's configured WPNAV_RADIUS, AVD_MARGIN and WPNAV_ACCEL unless given."""
+    heights interpolated from its 50 Hz rows, and the rows themselves (t, z, vx, vy, vz,
+    roll, pitch) as the state for the ground, speed and tilt checks; the run's outcome
+    only as a reason more to fail. The run's configured WPNAV_RADIUS, AVD_MARGIN,
+    WPNAV_ACCEL, ANGLE_MAX and AVD_GAP unless given."""
     kw.setdefault("wp_radius", res.wp_radius_m)
     kw.setdefault("margin", res.margin_m)
     kw.setdefault("accel", res.accel_mps2)
+    kw.setdefault("angle_max_deg", getattr(res, "angle_max_deg", None))
+    kw.setdefault("gap_m", getattr(res, "gap_m", 0.0))
+    kw.setdefault("outcome", res.outcome)
     n = len(res.xs)
     t = (np.arange(n) + 1) * 0.004
     zs = None
     if res.rows:
-        a = np.array([r[:4] for r in res.rows], dtype=float)
-        zs = np.interp(t, a[:, 0], a[:, 3])
+        st = FlightState.from_rows(res.rows)
+        kw.setdefault("state", st)
+        zs = np.interp(t, st.t, st.z)
     return judge(res.scenario, res.xs, res.ys, zs=zs, t=t, **kw)

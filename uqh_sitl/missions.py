@@ -34,7 +34,10 @@ import random
 from collections import Counter
 from dataclasses import dataclass, field
 
-from .judge import Circle, Polygon, Zones, obstacle_distance_m, obstacle_geometry, reference_route
+from shapely.geometry import Point
+
+from .judge import (Circle, Polygon, Zones, leg_segment_speeds, obstacle_distance_m, obstacle_geometry,
+                    reference_route)
 from .scenario import Scenario, parse_scenario
 
 log = logging.getLogger(__name__)
@@ -60,6 +63,7 @@ class MissionInfo:
     turns_deg: list = field(default_factory=list)     # at path[1], ..., path[-2]
     ref_length_m: float = 0.0
     waypoints_in_zone: int = 0
+    passage_gaps_m: list = field(default_factory=list)   # hard family: zone gaps of its passages
 
 
 def _rot(pts, ang, cx, cy):
@@ -175,8 +179,13 @@ def _why_not(o, where, pts, start, obstacles):
     return None
 
 
-def generate_mission(seed: int, noisy: bool = False) -> tuple[Scenario, MissionInfo]:
-    """The mission of `random_mission` and how it was drawn."""
+def generate_mission(seed: int, noisy: bool = False, family: str = "multi") -> tuple[Scenario, MissionInfo]:
+    """The mission of `random_mission` and how it was drawn. family: "multi" (the module
+    docstring) or "hard" (`generate_hard`)."""
+    if family == "hard":
+        return generate_hard(seed, noisy)
+    if family != "multi":
+        raise ValueError(f"family: expected 'multi' or 'hard', got {family!r}")
     rng = random.Random(seed)
     info = MissionInfo(seed, noisy)
     while True:
@@ -244,9 +253,9 @@ def _scenario_dict(seed, noisy, start, pts, obstacles, duration_s):
             "obstacles": obs, "duration": duration_s}
 
 
-def random_mission(seed: int, noisy: bool = False) -> Scenario:
+def random_mission(seed: int, noisy: bool = False, family: str = "multi") -> Scenario:
     """A seeded random multi-leg mission (see the module docstring)."""
-    return generate_mission(seed, noisy)[0]
+    return generate_mission(seed, noisy, family)[0]
 
 
 def mission_to_dict(scn: Scenario) -> dict:
@@ -254,6 +263,10 @@ def mission_to_dict(scn: Scenario) -> dict:
     `uqh-sitl run`)."""
     d = _scenario_dict(0, False, scn.start, scn.path, scn.obstacles, scn.duration)
     d["name"] = scn.name
+    if scn.path_alt or scn.path_speed:
+        d["path"] = [{"xy": list(p), "alt": scn.waypoint_alt(i), "speed": scn.waypoint_speed(i)}
+                     for i, p in enumerate(scn.path)]
+        d["altitude"], d["speed"] = scn.altitude, scn.speed
     if scn.wind_mean != (0.0, 0.0) or scn.gust_std:
         d["wind"] = {"mean": list(scn.wind_mean), "gust_std": scn.gust_std, "gust_tau": scn.gust_tau}
     if scn.noise:
@@ -261,26 +274,297 @@ def mission_to_dict(scn: Scenario) -> dict:
     return d
 
 
-def fly_mission(seed: int, noisy: bool = False, obstacles: bool = True, params: dict | None = None):
+def judge_bounds(family: str = "multi") -> dict:
+    """The judge's keyword arguments for a family: "multi" the bounds of issue 8 (length
+    <= 1.4, time <= 1.3 x the kinematic reference at the one speed); "hard" those of
+    issue 13 (length <= 1.35, time <= 1.5 x the route flown at each leg's speed, climbs
+    and descents at ArduCopter's default WPNAV_SPEED_UP / WPNAV_SPEED_DN)."""
+    if family == "hard":
+        return {"max_length_ratio": HARD_MAX_LENGTH_RATIO, "max_time_ratio": HARD_MAX_TIME_RATIO,
+                "climb_mps": HARD_CLIMB_MPS, "descent_mps": HARD_DESCENT_MPS}
+    return {}
+
+
+def fly_mission(seed: int, noisy: bool = False, obstacles: bool = True, params: dict | None = None,
+                family: str = "multi"):
     """Generate, fly (`uqh_sitl.run.run_scenario` with the same seed) and judge one
     mission: (Scenario, MissionInfo, RunResult, Verdict). obstacles=False flies the same
     waypoints in an empty sky (the corners alone); params: autopilot parameters
-    {NAME: value} other than the defaults."""
+    {NAME: value} other than the defaults; family: "multi" or "hard"."""
     from .judge import judge_run
     from .run import make_params, run_scenario
-    scn, info = generate_mission(seed, noisy)
+    scn, info = generate_mission(seed, noisy, family)
     if not obstacles:
         scn.obstacles = []
         scn.name += "-empty"
     res = run_scenario(scn, seed=seed, params=make_params(overrides=params) if params else None)
-    return scn, info, res, judge_run(res)
+    return scn, info, res, judge_run(res, **judge_bounds(family))
 
 
 def fly_mission_summary(job) -> dict:
-    """(seed, noisy) -> the verdict's summary with the seed, variant and run outcome; a
-    picklable worker for multiprocessing pools."""
-    seed, noisy = job
-    scn, info, res, v = fly_mission(seed, noisy)
+    """(seed, noisy) or (seed, noisy, family) -> the verdict's summary with the seed,
+    variant and run outcome; a picklable worker for multiprocessing pools."""
+    seed, noisy, family = (*job, "multi") if len(job) == 2 else job
+    scn, info, res, v = fly_mission(seed, noisy, family=family)
     return {"seed": seed, "noisy": noisy, "name": scn.name, "outcome": res.outcome,
             "sim_s": res.sim_time_s, "placements": " ".join(f"{w}:{k}" for w, k in info.placements),
             **v.summary()}
+
+
+# ------------------------------------------------------------------ the harder family
+# Issue 13: missions as QGC / Mission Planner users plan them (see `generate_hard`).
+
+HARD_N_WP = (6, 12)
+HARD_ALT_M = (5.0, 30.0)
+HARD_ALT_STEP_M = 25.0
+HARD_SPEED_MPS = (3.0, 15.0)
+HARD_NEAR_M = 7.0            # a "near" obstacle is exactly this far from its waypoint
+HARD_WALL_LEN_M = (40.0, 120.0)
+HARD_WALL_THICK_M = (0.5, 3.0)
+AVD_GAP_M = 4.0              # the autopilot's default AVD_GAP (autopilot/params.py)
+# passages between two parallel rectangles: zone gaps closed in both the reference and
+# the autopilot (< AVD_GAP) or open in both; the band between is not drawn (the two
+# close a passage by different constructions, and the autopilot's zones are polygons)
+HARD_PASSAGE_CLOSED_M = (2.0, 3.25)
+HARD_PASSAGE_OPEN_M = (5.0, 10.0)
+HARD_BRIDGE_CLEAR_M = 3.0    # a waypoint at least this far from a closed passage
+HARD_CLIMB_MPS = 2.5         # ArduCopter's default WPNAV_SPEED_UP (250 cm/s)
+HARD_DESCENT_MPS = 1.5       # ArduCopter's default WPNAV_SPEED_DN (150 cm/s)
+HARD_MAX_LENGTH_RATIO = 1.35
+HARD_MAX_TIME_RATIO = 1.5
+HARD_SHAPES = ["rect", "rect_rot", "circle", "triangle", "L", "U", "wall"]
+HARD_SHAPE_WEIGHTS = [0.1, 0.12, 0.12, 0.1, 0.18, 0.18, 0.2]
+HARD_WHERE = ["leg", "corner", "between", "near", "passage"]
+HARD_WHERE_WEIGHTS = [0.3, 0.2, 0.15, 0.25, 0.1]
+
+
+def _hard_shape(rng: random.Random, kind: str, cx: float, cy: float, ang: float | None = None):
+    """The hard family's shapes: larger L and U buildings, long thin walls, else as
+    `_shape`."""
+    ang = rng.uniform(0, math.pi) if ang is None else ang
+    if kind == "wall":
+        L, w = rng.uniform(*HARD_WALL_LEN_M), rng.uniform(*HARD_WALL_THICK_M)
+        pts = [(-L / 2, -w / 2), (L / 2, -w / 2), (L / 2, w / 2), (-L / 2, w / 2)]
+        return Polygon(tuple(_rot(pts, ang, cx, cy)))
+    if kind == "L":
+        a, b, t = rng.uniform(15.0, 45.0), rng.uniform(15.0, 45.0), rng.uniform(3.0, 10.0)
+        pts = _centred([(0, 0), (a, 0), (a, t), (t, t), (t, b), (0, b)])
+        return Polygon(tuple(_rot(pts, 2 * ang, cx, cy)))
+    if kind == "U":
+        W, D, t = rng.uniform(20.0, 50.0), rng.uniform(12.0, 35.0), rng.uniform(3.0, 8.0)
+        pts = _centred([(0, 0), (W, 0), (W, D), (W - t, D), (W - t, t), (t, t), (t, D), (0, D)])
+        return Polygon(tuple(_rot(pts, 2 * ang, cx, cy)))
+    return _shape(rng, kind, cx, cy)
+
+
+def _moved(o, dx, dy):
+    if isinstance(o, Circle):
+        return Circle((o.center[0] + dx, o.center[1] + dy), o.radius)
+    return Polygon(tuple((x + dx, y + dy) for x, y in o.vertices))
+
+
+def _at_distance(o, p, ux, uy, dist_m):
+    """The obstacle moved along (ux, uy) so that it is dist_m from the point p, or None."""
+    d = 0.0
+    for _ in range(60):
+        q = _moved(o, ux * d, uy * d)
+        f = float(obstacle_distance_m(q, [p[0]], [p[1]])[0])
+        if abs(f - dist_m) < 1e-3:
+            return q
+        d += dist_m - f         # the distance is 1-Lipschitz along the move
+    return None
+
+
+def _hard_waypoints(rng: random.Random):
+    n = rng.randint(*HARD_N_WP)
+    x, y = rng.uniform(-20, 20), rng.uniform(-20, 20)
+    head = rng.uniform(0, 2 * math.pi)
+    pts, turns = [(x, y)], []
+    while len(pts) < n:
+        turn = 0.0
+        if len(pts) > 1:
+            u = rng.random()
+            turn = math.pi if u < 1 / 8 else 0.0 if u < 1 / 8 + 1 / 12 else rng.uniform(0, math.pi)
+            turn *= rng.choice((-1, 1))
+        u = rng.random()
+        L = rng.uniform(6.0, 15.0) if u < 0.25 else rng.uniform(15.0, 40.0) if u < 0.5 else rng.uniform(40.0, 130.0)
+        h = head + turn
+        q = (pts[-1][0] + L * math.cos(h), pts[-1][1] + L * math.sin(h))
+        if any(math.dist(q, p) < 5.0 for p in pts[:-1]):
+            continue
+        pts.append(q)
+        if len(pts) > 2:
+            turns.append(math.degrees(abs(turn)))
+        head = h
+    alts = [round(rng.uniform(*HARD_ALT_M), 1)]
+    speeds = [None]
+    for _ in range(1, n):
+        a = alts[-1]
+        if rng.random() < 0.2:
+            alts.append(a)
+        else:
+            alts.append(round(rng.uniform(max(HARD_ALT_M[0], a - HARD_ALT_STEP_M),
+                                          min(HARD_ALT_M[1], a + HARD_ALT_STEP_M)), 1))
+        v = speeds[-1]
+        speeds.append(v if v is not None and rng.random() < 0.25 else round(rng.uniform(*HARD_SPEED_MPS) * 2) / 2)
+    speeds[0] = speeds[1]
+    return pts, turns, alts, speeds
+
+
+def _passage(rng: random.Random, pts):
+    """Two parallel rectangles along a leg, one each side, their zones gap_m apart (a
+    closed or an open passage), and the gap."""
+    legs = [(a, b) for a, b in zip(pts[:-1], pts[1:]) if math.dist(a, b) >= 15.0]
+    if not legs:
+        return None, None
+    a, b = rng.choice(legs)
+    L = math.dist(a, b)
+    ux, uy = (b[0] - a[0]) / L, (b[1] - a[1]) / L
+    gap = rng.uniform(*(HARD_PASSAGE_CLOSED_M if rng.random() < 0.4 else HARD_PASSAGE_OPEN_M))
+    sc = rng.uniform(0.3, 0.7) * L
+    off = rng.uniform(-gap / 4, gap / 4)
+    cx, cy = a[0] + sc * ux - off * uy, a[1] + sc * uy + off * ux
+    ang = math.atan2(uy, ux)
+    out = []
+    for side in (-1, 1):
+        ln, th = rng.uniform(15.0, 60.0), rng.uniform(1.0, 6.0)
+        shift = rng.uniform(-0.2, 0.2) * ln
+        lat = side * (MARGIN_M + gap / 2 + th / 2)
+        ox, oy = cx + shift * ux - lat * uy, cy + shift * uy + lat * ux
+        pts_r = [(-ln / 2, -th / 2), (ln / 2, -th / 2), (ln / 2, th / 2), (-ln / 2, th / 2)]
+        out.append(Polygon(tuple(_rot(pts_r, ang, ox, oy))))
+    return out, gap
+
+
+def _hard_why_not(o, where, pts, start, obstacles, partner=None):
+    """Reason an obstacle of the hard family is refused, or None. partner: the other
+    rectangle of its passage (their gap is drawn, not checked against the corridor rule)."""
+    for p in pts:
+        if float(obstacle_distance_m(o, [p[0]], [p[1]])[0]) < WP_CLEAR_M:
+            return "contains a waypoint"
+    if float(obstacle_distance_m(o, [start[0]], [start[1]])[0]) < MARGIN_M + 1.0:
+        return "start in its zone"
+    if where == "corner":
+        if min(float(obstacle_distance_m(o, [p[0]], [p[1]])[0]) for p in pts[1:]) > 8.0:
+            return "corner obstacle not within 8 m of a waypoint"
+    for q in obstacles:
+        if q is partner:
+            continue
+        d = _obstacle_dist(o, q)
+        if MERGED_MAX_M < d < CORRIDOR_MIN_M:
+            return "ambiguous corridor to another obstacle"
+    return None
+
+
+def generate_hard(seed: int, noisy: bool = False) -> tuple[Scenario, MissionInfo]:
+    """A mission of the harder family (issue 13), as a user plans one in QGC:
+
+    - 6-12 waypoints, each with its own altitude (5-30 m, steps of up to +-25 m between
+      consecutive waypoints, one in five the same as the previous) and leg speed (3-15
+      m/s in 0.5 m/s steps, one in four the previous leg's); the take-off is to the first
+      waypoint's altitude, the scenario's `speed` is the first leg's;
+    - legs of 6-15 m (a quarter), 15-40 m (a quarter) and 40-130 m; turns of 0-180 deg
+      (one in eight a reversal, one in twelve straight on);
+    - 3-10 obstacles: rectangles, circles, triangles, L and U buildings (arms up to 45 m),
+      long thin walls (40-120 m x 0.5-3 m), each ON a leg, AT a corner, BETWEEN legs,
+      NEAR a waypoint (exactly 7 m from it: 2 m outside its safety zone) or as a PASSAGE
+      (two rectangles parallel to a leg on either side of it, their safety zones 2-3.25 m
+      apart, closed for the autopilot's AVD_GAP of 4 m and for the reference alike, or
+      5-10 m apart, open for both); the first is a wall on a leg, the second near a
+      waypoint;
+    - obstacles other than a passage's pair keep the multi family's corridor rule (zones
+      overlapping by >= 1 m or >= 10 m apart): the autopilot's polygonal, mitred zones
+      differ from the exact ones near corners by more than a narrow passage's width;
+    - no waypoint within 3 m of a closed passage; solvable around the zones with the
+      passages closed as AVD_GAP closes them (the judge's `Zones(..., gap_m)`);
+    - wind in both variants: a steady mean of 0-3 m/s (noise-free) or 0-5 m/s with gusts
+      (std 0-1.5 m/s) and the sensor noise of the multi family (noisy);
+    - duration 3 x the reference route flown at each leg's speed + 90 s.
+
+    The same seed gives the same geometry, altitudes and speeds in both variants."""
+    rng = random.Random(10_000_019 * (seed + 1))
+    info = MissionInfo(seed, noisy)
+    while True:
+        info.mission_draws += 1
+        pts, turns, alts, speeds = _hard_waypoints(rng)
+        start = pts[0]
+        if rng.random() < 0.3:
+            a, r = rng.uniform(0, 2 * math.pi), rng.uniform(0.0, 1.0)
+            start = (pts[0][0] + r * math.cos(a), pts[0][1] + r * math.sin(a))
+        n_obs = rng.randint(3, 10)
+        obstacles, placements, gaps = [], [], []
+        tries = 0
+        while len(obstacles) < n_obs and tries < 600:
+            tries += 1
+            where = ["leg", "near"][len(obstacles)] if len(obstacles) < 2 else \
+                rng.choices(HARD_WHERE, weights=HARD_WHERE_WEIGHTS)[0]
+            if where == "passage":
+                pair, gap = _passage(rng, pts)
+                if pair is None:
+                    continue
+                why = _hard_why_not(pair[0], where, pts, start, obstacles) or \
+                    _hard_why_not(pair[1], where, pts, start, obstacles)
+                if why:
+                    info.rejected[f"obstacle: {why}"] += 1
+                    continue
+                obstacles.extend(pair)
+                placements.extend([("passage", f"rect:{gap:.1f}")] * 2)
+                gaps.append(gap)
+                continue
+            kind = "wall" if not obstacles else rng.choices(HARD_SHAPES, weights=HARD_SHAPE_WEIGHTS)[0]
+            if where == "near":
+                w = rng.choice(pts[1:])
+                ang = rng.uniform(0, 2 * math.pi)
+                o = _at_distance(_hard_shape(rng, kind, w[0], w[1]), w, math.cos(ang), math.sin(ang), HARD_NEAR_M)
+                if o is None:
+                    info.rejected["obstacle: not placed 7 m from its waypoint"] += 1
+                    continue
+            else:
+                o = _hard_shape(rng, kind, *_place(rng, where, pts))
+            why = _hard_why_not(o, where, pts, start, obstacles)
+            if why:
+                info.rejected[f"obstacle: {why}"] += 1
+                log.debug("seed %d: obstacle %s/%s redrawn: %s", seed, where, kind, why)
+                continue
+            obstacles.append(o)
+            placements.append((where, kind))
+        if len(obstacles) < n_obs:
+            info.rejected["mission: could not place the obstacles"] += 1
+            continue
+        data = _scenario_dict(seed, noisy, start, pts, obstacles, duration_s=60.0)
+        data["name"] = f"hard-{seed}" + ("-noisy" if noisy else "")
+        data["altitude"], data["speed"] = alts[0], speeds[0]
+        data["path"] = [{"xy": list(p), "alt": a, "speed": v} for p, a, v in zip(pts, alts, speeds)]
+        scn = parse_scenario(data, name=data["name"])
+        zones = Zones(scn.obstacles, MARGIN_M, AVD_GAP_M)
+        if zones.bridges:
+            br = unary_union_bridges(zones.bridges)
+            if any(br.distance(Point(p)) < HARD_BRIDGE_CLEAR_M for p in pts):
+                info.rejected["mission: a waypoint near a closed passage"] += 1
+                continue
+        ref = reference_route(scn, MARGIN_M, zones)
+        if ref.route is None:
+            info.rejected["mission: a waypoint or the goal is unreachable"] += 1
+            continue
+        break
+    info.placements = placements
+    info.turns_deg = turns
+    info.ref_length_m = ref.length_m
+    info.waypoints_in_zone = sum(ref.in_zone)
+    info.passage_gaps_m = gaps
+    segv = leg_segment_speeds(ref, scn, HARD_CLIMB_MPS, HARD_DESCENT_MPS)
+    t_ref = sum(math.dist(a, b) / v for a, b, v in zip(ref.route[:-1], ref.route[1:], segv))
+    scn.duration = 3.0 * t_ref + 90.0
+    wrng = random.Random(seed * 7919 + 23)
+    w, a = wrng.uniform(0.0, 5.0 if noisy else 3.0), wrng.uniform(0, 2 * math.pi)
+    scn.wind_mean = (w * math.cos(a), w * math.sin(a))
+    if noisy:
+        scn.gust_std = wrng.uniform(0.0, 1.5)
+        scn.gust_tau = 2.0
+        scn.noise = dict(NOISE)
+    return scn, info
+
+
+def unary_union_bridges(bridges):
+    from shapely.ops import unary_union
+    return unary_union(bridges)

@@ -53,6 +53,8 @@ class RunResult:
     ts_s: float = 0.5               # the prediction horizon of Eq. 5 flown (GD_TS)
     wp_radius_m: float = 2.0        # the default acceptance radius flown (WPNAV_RADIUS)
     accel_mps2: float = 3.0         # the horizontal acceleration limit flown (WPNAV_ACCEL)
+    angle_max_deg: float = 35.0     # the tilt limit flown (ANGLE_MAX), for the judge
+    gap_m: float = 4.0              # corridors closed narrower than this (AVD_GAP), for the judge
     cpu_time_s: float = 0.0         # process CPU time of the loop (a figure a loaded machine disturbs less)
     battery: object = None          # the simulated pack at the end (uqh_sitl.battery.Battery)
     rejected_steps: int = 0         # sensor steps the flight stack refused (values out of range)
@@ -95,7 +97,8 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
     fc = fs.follower.cfg      # the settings as flown, in SI units (the stage's typed config)
     res = RunResult(scn, [], [], [], law=LAW_NAMES.get(params["GD_LAW"], "?"),
                     margin_m=fs.zones_margin_m, ts_s=fc.ts_s, wp_radius_m=fc.radius_m,
-                    accel_mps2=fc.accel_mps2)
+                    accel_mps2=fc.accel_mps2, angle_max_deg=params["ANGLE_MAX"] / 100.0,
+                    gap_m=params["AVD_GAP"])
     dt = dt_us / 1e6
     n_max = int(round(scn.duration * exchange_hz))
     log_every = max(1, int(round(exchange_hz / log_hz)))
