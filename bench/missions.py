@@ -26,6 +26,7 @@ import multiprocessing as mp
 import sys
 import textwrap
 import time
+import warnings
 from collections import Counter
 from pathlib import Path
 
@@ -245,7 +246,12 @@ def fleet(rows) -> dict:
         return np.array([r[key] if r.get(key) is not None else default for r in rows], dtype=float)
     lr, tr, tp = ratio("length_ratio"), ratio("time_ratio_kin"), ratio("time_ratio_pure")
     lr_done = lr[np.isfinite(lr)]
-    sx, tilt, alt = val("max_speed_excess_mps"), val("max_tilt_deg"), val("max_alt_error_m")
+    sx, tilt = val("max_speed_excess_mps"), val("max_tilt_deg")
+    # the worst altitude error: at the passes, at the first waypoint missed on altitude, at the goal
+    with warnings.catch_warnings():      # all-NaN columns: missions without heights
+        warnings.simplefilter("ignore", RuntimeWarning)
+        alt = np.nanmax(np.abs(np.vstack([val("max_alt_error_m"), val("missed_alt_error_m"),
+                                          val("goal_alt_error_m")])), axis=0) if rows else np.array([])
     return {
         "n": n,
         "collisions": sum(r["collided"] or r["outcome"] == "collision" for r in rows),
@@ -295,7 +301,7 @@ def table(groups: dict, family: str = "multi") -> str:
              ("clearance >= 3 m", *col(lambda f: pct(f["clear_ge3"], f["n"])), "all"),
              ("clearance >= 4 m", *col(lambda f: pct(f["clear_ge4"], f["n"])), ">= 95 %"),
              ("every waypoint in order, 2 m / 1 m alt.", *col(lambda f: pct(f["all_in_order"], f["n"])), "all"),
-             ("  of which missed on altitude; max |alt. error| at passes (m)",
+             ("  missed on altitude; worst |alt. error| at a waypoint (m)",
               *col(lambda f: f"{f['alt_fail']}; {_f(f['alt_max'])}"), "0; <= 1"),
              ("goal reached", *col(lambda f: pct(f["goal_reached"], f["n"])), "all"),
              ("speed <= leg's + 1 m/s (max excess m/s)", *col(lambda f: f"{pct(f['speed_ok'], f['n'])} "

@@ -26,8 +26,9 @@ Definitions (all lengths in metres, times in seconds):
   shortest path outside the zones (visibility graph over the zones' convex vertices).
 - arrival: the first sample within `wp_radius` of the goal or its target after the last
   in-order waypoint pass (if never that close, the first within `goal_tol_m`). The goal
-  is *reached* when there is an arrival and the last sample is within `goal_tol_m` (3 m). move start: the first sample with horizontal speed > 0.5 m/s
-  (over 0.1 s), once airborne above 90 % of the scenario's altitude when `zs` is given.
+  is *reached* when there is an arrival and the last sample is within `goal_tol_m` (3 m).
+- move start: the first sample with horizontal speed > 0.5 m/s (over 0.1 s), after the
+  first sample above 90 % of the scenario's altitude (the take-off's) when `zs` is given.
 - flown length: horizontal path length from the move start to the arrival, plus the
   straight distance still left from the arrival point to the goal's target (so that it
   compares with a route that ends at the target).
@@ -44,7 +45,30 @@ Definitions (all lengths in metres, times in seconds):
   A 180 deg reversal therefore needs a stop. The route length itself is not shortened
   by the arcs. It estimates what a vehicle with those limits needs along the shortest
   safe route (not a strict bound: a flight may cut corners by up to wp_radius and its
-  arrival is Euclidean), not what this autopilot does.
+  arrival is Euclidean), not what this autopilot does. With per-waypoint speeds each
+  route segment is capped at its mission leg's speed (`leg_segment_speeds`: the leg
+  that ends at the next waypoint; lower where the leg's altitude step at `climb_mps` /
+  `descent_mps` needs longer than its length at that speed) and the point mass brakes
+  for a slower leg before its start.
+- closed passages (`gap_m`, the autopilot's AVD_GAP): two separate zone regions closer
+  than gap_m are joined by the convex hull of their parts within gap_m of each other,
+  for the reference route and the safe points alike.
+
+Issue 13's checks (a judge that can call a crash a success is a defect), from the
+trajectory and a state (`FlightState`: t, z, vx, vy, vz, roll, pitch, e.g. the run's
+rows) alone, whatever the run's own outcome says:
+
+- ground: after take-off (the first sample above 0.5 m), any sample below 0.05 m is a
+  contact; it fails unless it is the final landing (lasting to the end, within
+  goal_tol_m of the goal) and gentle (<= 2 m/s down, <= 1 m/s horizontal, <= 30 deg
+  tilt, the worse of the last sample in the air and the first on the ground). An
+  outcome "crash" or "collision" fails too (and never makes a flight pass);
+- waypoint altitude: with heights, a pass is a sample within wp_radius horizontally
+  AND within alt_tol_m (1 m) of the waypoint's altitude; the goal too;
+- speed: the horizontal speed at every sample <= the speed of the leg whose waypoint is
+  next in the passage order + speed_tol_mps (1 m/s): after a waypoint's pass its next
+  leg's speed holds, so a slower next leg is braked for before the pass;
+- tilt: acos(cos(roll) cos(pitch)) <= angle_max_deg (ANGLE_MAX) at every sample.
 """
 from __future__ import annotations
 
@@ -507,6 +531,7 @@ class Verdict:
     max_tilt_deg: float | None = None
     max_alt_error_m: float | None = None        # max |height - altitude| at the passes
     goal_alt_error_m: float | None = None
+    missed_alt_error_m: float | None = None     # the first waypoint missed on altitude: its error
     outcome: str | None = None
 
     def summary(self) -> dict:
@@ -514,7 +539,8 @@ class Verdict:
             "passed", "collided", "min_clearance_m", "n_passed_in_order", "all_waypoints_in_order",
             "goal_reached", "flown_length_m", "ref_length_m", "length_ratio", "flown_time_s",
             "ref_time_pure_s", "ref_time_kin_s", "time_ratio_pure", "time_ratio_kin",
-            "ground_impact", "max_speed_excess_mps", "max_tilt_deg", "max_alt_error_m", "goal_alt_error_m")}
+            "ground_impact", "max_speed_excess_mps", "max_tilt_deg", "max_alt_error_m", "goal_alt_error_m",
+            "missed_alt_error_m")}
         d["n_ground_contacts"] = len(self.ground_contacts)
         hard = [c for c in self.ground_contacts if c.hard or not c.final_landing]
         d["impact_down_mps"] = max((c.down_mps for c in hard), default=None)
@@ -632,6 +658,7 @@ def judge(scn, xs, ys, zs=None, t=None, wp_radius=2.0, margin=5.0, speed=None, a
             reasons.append(f"waypoint {w.index} not passed in order (closest {w.closest_m:.1f} m)")
     errs = [abs(p.alt_error_m) for p in passes if p.passed_t_s is not None and p.alt_error_m is not None]
     max_alt_err = max(errs) if errs else None
+    miss = [p.alt_error_m for p in passes if p.passed_t_s is None and p.alt_error_m is not None]
 
     # the goal
     dgoal = np.minimum(np.hypot(xs - goal[0], ys - goal[1]), np.hypot(xs - gtgt[0], ys - gtgt[1]))
@@ -680,8 +707,9 @@ def judge(scn, xs, ys, zs=None, t=None, wp_radius=2.0, margin=5.0, speed=None, a
     if n > lag:
         v = np.hypot(xs[lag:] - xs[:-lag], ys[lag:] - ys[:-lag]) / np.maximum(t[lag:] - t[:-lag], 1e-9)
         moving = v > 0.5
-        if zs is not None:
-            moving &= zs[:-lag] > 0.9 * scn.altitude
+        if zs is not None:        # after the climb: from the first sample above 90 % of the take-off altitude
+            up = np.nonzero(zs[:-lag] > 0.9 * scn.altitude)[0]
+            moving[:int(up[0]) if len(up) else len(moving)] = False
         mv = np.nonzero(moving)[0]
         i_move = int(mv[0]) if len(mv) else None
     move_t = float(t[i_move]) if i_move is not None else None
@@ -730,7 +758,8 @@ def judge(scn, xs, ys, zs=None, t=None, wp_radius=2.0, margin=5.0, speed=None, a
                    ref_time_kin_s=t_kin, time_ratio_pure=tr_pure, time_ratio_kin=tr_kin,
                    ref_route=ref.route, ground_contacts=contacts, ground_impact=impact,
                    max_speed_excess_mps=excess, speed_excess_t_s=excess_t, max_tilt_deg=max_tilt,
-                   max_alt_error_m=max_alt_err, goal_alt_error_m=goal_alt_err, outcome=outcome)
+                   max_alt_error_m=max_alt_err, goal_alt_error_m=goal_alt_err,
+                   missed_alt_error_m=miss[0] if miss else None, outcome=outcome)
 
 
 def judge_run(res, **kw) -> Verdict:
