@@ -25,6 +25,11 @@ of 0-4 m/s from any direction with gusts (std 0-1.5 m/s, tau 2 s) and the sensor
 of `paper-2-noisy.yaml`. A drawn obstacle or mission that breaks a rule is redrawn; every
 redraw is counted by reason in `MissionInfo.rejected` (and logged at DEBUG), nothing is
 dropped silently.
+
+`random_mission(seed, noisy, family="hard")` is the harder family of issue 13 (per-waypoint
+altitudes and speeds, walls, passages, waypoints 7 m from obstacles, wind in both
+variants): see `generate_hard`. The multi family above is drawn exactly as before for
+the same seeds. `judge_bounds(family)` gives the judge's bounds for each.
 """
 from __future__ import annotations
 
@@ -35,6 +40,8 @@ from collections import Counter
 from dataclasses import dataclass, field
 
 from shapely.geometry import Point
+
+from autopilot.common.geometry import is_simple_polygon
 
 from .judge import (Circle, Polygon, Zones, leg_segment_speeds, obstacle_distance_m, obstacle_geometry,
                     reference_route)
@@ -335,7 +342,7 @@ HARD_MAX_TIME_RATIO = 1.5
 HARD_SHAPES = ["rect", "rect_rot", "circle", "triangle", "L", "U", "wall"]
 HARD_SHAPE_WEIGHTS = [0.1, 0.12, 0.12, 0.1, 0.18, 0.18, 0.2]
 HARD_WHERE = ["leg", "corner", "between", "near", "passage"]
-HARD_WHERE_WEIGHTS = [0.3, 0.2, 0.15, 0.25, 0.1]
+HARD_WHERE_WEIGHTS = [0.27, 0.18, 0.15, 0.25, 0.15]
 
 
 def _hard_shape(rng: random.Random, kind: str, cx: float, cy: float, ang: float | None = None):
@@ -420,7 +427,7 @@ def _passage(rng: random.Random, pts):
     a, b = rng.choice(legs)
     L = math.dist(a, b)
     ux, uy = (b[0] - a[0]) / L, (b[1] - a[1]) / L
-    gap = rng.uniform(*(HARD_PASSAGE_CLOSED_M if rng.random() < 0.4 else HARD_PASSAGE_OPEN_M))
+    gap = rng.uniform(*(HARD_PASSAGE_CLOSED_M if rng.random() < 0.5 else HARD_PASSAGE_OPEN_M))
     sc = rng.uniform(0.3, 0.7) * L
     off = rng.uniform(-gap / 4, gap / 4)
     cx, cy = a[0] + sc * ux - off * uy, a[1] + sc * uy + off * ux
@@ -439,6 +446,8 @@ def _passage(rng: random.Random, pts):
 def _hard_why_not(o, where, pts, start, obstacles, partner=None):
     """Reason an obstacle of the hard family is refused, or None. partner: the other
     rectangle of its passage (their gap is drawn, not checked against the corridor rule)."""
+    if isinstance(o, Polygon) and not is_simple_polygon(o.vertices):
+        return "degenerate polygon"      # e.g. a triangle drawn nearly flat
     for p in pts:
         if float(obstacle_distance_m(o, [p[0]], [p[1]])[0]) < WP_CLEAR_M:
             return "contains a waypoint"
