@@ -316,3 +316,34 @@ def test_the_multi_family_is_unchanged():
 
 MULTI_FINGERPRINT = [(6, 7, -66.922169, 217.88976), (4, 6, 3.707494, 85.824883), (3, 5, 76.408497, 112.385054),
                      (4, 5, -49.694326, 142.194392), (4, 4, -59.127819, 131.794183)]
+
+
+def test_bench_picture_and_figures_of_a_failing_mission(tmp_path):
+    """bench/missions.py draws a failing mission (top view and height profile) and counts
+    its ground impact in the fleet figures."""
+    import importlib.util
+    import pathlib
+    spec = importlib.util.spec_from_file_location(
+        "bench_missions", pathlib.Path(__file__).resolve().parent.parent / "bench" / "missions.py")
+    bm = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bm)
+    scn = scenario([{"xy": [0, 0], "alt": 10}, {"xy": [50, 0], "alt": 10}, {"xy": [100, 0], "alt": 10}])
+    pts = [(0, 0, 0, 0), (0, 0, 0, 1), (0, 0, 10, 4), (20, 0, 10, 2), (25, 0, 0, 0.5), (25, 0, 0, 1.0),
+           (25, 0, 10, 4), (50, 0, 10, 2.5), (100, 0, 10, 5), (100, 0, 0, 20), (100, 0, 0, 1)]
+    t, x, y, z = fly3d(pts)
+    v3 = [np.gradient(a, t) for a in (x, y, z)]
+    rows = [(t[k], x[k], y[k], z[k], v3[0][k], v3[1][k], v3[2][k], 0.0, 0.0, 0.0, 0.0, 0.0, "AUTO", 0, 0, 0, 0)
+            for k in range(4, len(t), 5)]
+    res = SimpleNamespace(scenario=scn, xs=list(x), ys=list(y), rows=rows, outcome="goal_reached",
+                          wp_radius_m=2.0, margin_m=5.0, accel_mps2=3.0, angle_max_deg=35.0, gap_m=4.0)
+    v = judge_run(res)
+    assert not v.passed and v.ground_impact
+    out = tmp_path / "m.png"
+    bm.plot_mission(scn, v, x, y, out, outcome="goal_reached", rows=rows)
+    assert out.stat().st_size > 20_000
+    row = {"outcome": "goal_reached", **v.summary()}
+    f = bm.fleet([row])
+    assert f["ground"] == 1 and f["collisions"] == 0 and f["passed"] == 0
+    assert round(f["impact_max"]) == 20
+    line = [ln for ln in bm.table({"noise-free": [row]}, "hard").splitlines() if "ground impacts" in ln]
+    assert len(line) == 1 and f"| 1 ({f['impact_max']:.1f})" in line[0]
