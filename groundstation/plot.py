@@ -7,6 +7,8 @@ from __future__ import annotations
 import csv
 import json
 import math
+import struct
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -85,35 +87,7 @@ def _from_folder(folder: Path, out: Path, warn=_warn):
 
 
 def _from_tlog(path: Path, out: Path, warn=_warn):
-    import os
-    os.environ.setdefault("MAVLINK20", "1")
-    from pymavlink import mavutil
-    try:
-        log = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
-    except Exception as e:
-        raise GcsError(f"{path}: cannot read as a tlog ({e.__class__.__name__})") from None
-    track, est, items, home, params = [], {}, {MISSION: {}, FENCE: {}}, None, {}
-    t_sim = 0.0
-    while True:
-        try:
-            m = log.recv_match()
-        except Exception:
-            break
-        if m is None:
-            break
-        t = m.get_type()
-        if hasattr(m, "time_boot_ms"):
-            t_sim = m.time_boot_ms / 1000.0
-        if t == "LOCAL_POSITION_NED":
-            track.append([t_sim, m.y, m.x, -m.z, m.vy, m.vx, -m.vz])
-        elif t == "NAMED_VALUE_FLOAT" and m.name.rstrip("\0") == "xt_est":
-            est[round(t_sim, 3)] = m.value
-        elif t == "MISSION_ITEM_INT" and m.mission_type in items:
-            items[m.mission_type][m.seq] = Item.from_msg(m)
-        elif t == "HOME_POSITION":
-            home = m
-        elif t == "PARAM_VALUE":
-            params[param_name(m.param_id)] = float(m.param_value)
+    track, est, items, home, params = read_tlog(path)
     if not track:
         raise GcsError(f"{path}: no LOCAL_POSITION_NED in the log")
     if home is not None:
@@ -140,6 +114,129 @@ def _from_tlog(path: Path, out: Path, warn=_warn):
     out.mkdir(parents=True, exist_ok=True)
     plot_report(scn, a, out, margin=margin, Ts=ts)
     return [out / "path.png", out / "xtrack.png"]
+
+
+# the messages a picture needs (MAVLink ids); every other record is skipped unread
+_LPN, _NVF, _MII, _HOME, _PARAM = 32, 251, 73, 242, 22
+_WANTED = frozenset((_LPN, _NVF, _MII, _HOME, _PARAM))
+_LPN_S = struct.Struct("<I6f")          # LOCAL_POSITION_NED: time_boot_ms, x, y, z, vx, vy, vz
+_NVF_S = struct.Struct("<If10s")        # NAMED_VALUE_FLOAT: time_boot_ms, value, name
+
+
+def read_tlog(path: Path, progress: bool | None = None):
+    """The track (t, east, north, up, v_east, v_north, v_up), the EKF's cross-track
+    estimates {t: xt_est}, the mission and fence items {type: {seq: Item}}, the last
+    HOME_POSITION and the parameters of a tlog (8-byte time stamp + MAVLink frame per
+    record). The records are walked by their headers and only the few message types a
+    picture needs are decoded (the two frequent ones with struct, the rest by pymavlink,
+    which checks their CRC): a 100 MB log in seconds (bench/plot_tlog.py), where decoding
+    every message took minutes. Bytes that are not a frame are skipped to the next magic."""
+    from pymavlink.generator.mavcrc import x25crc
+
+    from autopilot.mavlink.dialect import mav as apm
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        raise GcsError(f"{path}: cannot read ({e.strerror})") from None
+    mav = apm.MAVLink(None)
+    mav.robust_parsing = True
+    track, est, items, home, params = [], {}, {MISSION: {}, FENCE: {}}, None, {}
+    n = len(data)
+    bar = _progress(n, path, progress)
+    i = 0
+    lpn, nvf = _LPN_S, _NVF_S
+    while i + 8 < n:
+        magic = data[i + 8]
+        j = i + 8
+        if magic == 0xFD:
+            if j + 10 > n:
+                break
+            plen = data[j + 1]
+            msgid = data[j + 7] | (data[j + 8] << 8) | (data[j + 9] << 16)
+            flen = 12 + plen + (13 if data[j + 2] & 1 else 0)
+            p0 = j + 10
+        elif magic == 0xFE:
+            if j + 6 > n:
+                break
+            plen = data[j + 1]
+            msgid = data[j + 5]
+            flen = 8 + plen
+            p0 = j + 6
+        else:
+            # not a record start: on to the byte before the next one that could be a magic
+            k = _next_magic(data, i + 9)
+            if k < 0:
+                break
+            i = k - 8
+            continue
+        if j + flen > n:
+            break
+        nxt = j + flen
+        if msgid in _WANTED:
+            # a wanted frame counts only with its CRC (noise can look like a header)
+            info = apm.mavlink_map.get(msgid)
+            crc = x25crc(data[j + 1:p0 + plen])
+            crc.accumulate(bytes((info.crc_extra,)) if info is not None else b"")
+            if info is None or crc.crc != (data[p0 + plen] | (data[p0 + plen + 1] << 8)):
+                k = _next_magic(data, i + 9)
+                if k < 0:
+                    break
+                i = k - 8
+                continue
+        elif nxt + 8 < n and data[nxt + 8] != 0xFD and data[nxt + 8] != 0xFE:
+            # an unwanted "frame" not followed by a record: noise; on byte by byte
+            k = _next_magic(data, i + 9)
+            if k < 0:
+                break
+            i = k - 8
+            continue
+        if msgid in _WANTED:
+            if msgid == _LPN:
+                pl = data[p0:p0 + plen].ljust(28, b"\0")
+                tb, x, y, z, vx, vy, vz = lpn.unpack_from(pl)
+                track.append([tb / 1000.0, y, x, -z, vy, vx, -vz])
+            elif msgid == _NVF:
+                tb, val, name = nvf.unpack_from(data[p0:p0 + plen].ljust(18, b"\0"))
+                if name.rstrip(b"\0") == b"xt_est":
+                    est[round(tb / 1000.0, 3)] = val
+            else:
+                try:
+                    m = mav.decode(bytearray(data[j:j + flen]))
+                except Exception:
+                    m = None
+                if m is not None:
+                    if msgid == _MII and m.mission_type in items:
+                        items[m.mission_type][m.seq] = Item.from_msg(m)
+                    elif msgid == _HOME:
+                        home = m
+                    elif msgid == _PARAM:
+                        params[param_name(m.param_id)] = float(m.param_value)
+        i = nxt
+        if bar is not None and i - bar.n > (1 << 22):
+            bar.update(i - bar.n)
+    if bar is not None:
+        bar.update(n - bar.n)
+        bar.close()
+    return track, est, items, home, params
+
+
+def _next_magic(data: bytes, start: int) -> int:
+    """The index of the next byte that is a MAVLink magic (0xFD or 0xFE), or -1."""
+    a = data.find(b"\xfd", start)
+    b = data.find(b"\xfe", start)
+    if a < 0:
+        return b
+    return a if b < 0 or a < b else b
+
+
+def _progress(n: int, path: Path, progress: bool | None):
+    """A progress bar on a terminal for a log over 20 MB (tqdm), else None."""
+    if progress is None:
+        progress = n > 20_000_000 and sys.stderr.isatty()
+    if not progress:
+        return None
+    from tqdm import tqdm
+    return tqdm(total=n, unit="B", unit_scale=True, desc=path.name, leave=False)
 
 
 def _tlog_name(path: Path) -> str:
