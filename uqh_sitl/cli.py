@@ -62,12 +62,14 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--param", action="append", metavar="NAME=VALUE", help="set one parameter (repeatable)")
     r.add_argument("--no-plots", action="store_true", help="skip path.png and xtrack.png")
     r.set_defaults(func=cmd_run)
+    from .campaign.cli import add_parser as add_campaign_parser
+    add_campaign_parser(sub)
     return ap
 
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    if not argv or argv[0] != "run":
+    if not argv or argv[0] not in ("run", "campaign"):
         # without the `run` sub-command this is the simulator process
         if argv[:1] in (["-h"], ["--help"]):
             build_parser().print_help()

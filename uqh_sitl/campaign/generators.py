@@ -1,0 +1,39 @@
+"""The scenario generators a campaign spec can name (`scenarios: [{generator: NAME, ...}]`).
+
+One registry, GENERATORS: name -> Generator. A generator makes a Scenario from a seed and
+its options; `judge` says whether each run is also judged by uqh_sitl.judge (the
+multi-leg families: waypoints passed, length and time ratios). Registering a family is
+one line, e.g.
+
+    GENERATORS["hard"] = Generator(hard_mission, judge=True, options={"noisy": bool})
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+
+@dataclass(frozen=True)
+class Generator:
+    make: Callable            # (seed, **options) -> Scenario
+    judge: bool = False       # judge every run with uqh_sitl.judge.judge_run
+    options: dict = field(default_factory=dict)   # option name -> type (bool, int, float)
+    doc: str = ""
+
+
+def _missions(seed: int, noisy: bool = False):
+    from ..missions import generate_mission
+    return generate_mission(seed, noisy)[0]
+
+
+def _fields(seed: int, duration: float = 90.0):
+    from ..fields import random_field
+    return random_field(seed, duration_s=duration)
+
+
+GENERATORS: dict[str, Generator] = {
+    "missions": Generator(_missions, judge=True, options={"noisy": bool},
+                          doc="the random multi-leg missions (uqh_sitl.missions.generate_mission)"),
+    "fields": Generator(_fields, judge=True, options={"duration": float},
+                        doc="the paper's single-leg random obstacle fields (uqh_sitl.fields.random_field)"),
+}
