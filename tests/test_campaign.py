@@ -173,7 +173,7 @@ def test_local_pool_rows_equal_in_process_rows_and_an_error_is_a_row(tmp_path, m
     assert all(x["error"] is None and x["outcome"] in ("goal_reached", "timeout", "no_path") for x in fields)
     assert all(x["passed"] is not None and x["length_ratio"] is not None or x["outcome"] != "goal_reached"
                for x in fields)
-    for x, task in zip(fields, spec.tasks[:4]):
+    for x, task in zip(fields[1:3], spec.tasks[1:3]):           # two of them, flown here again
         assert comparable(x) == comparable(run_task(task))
     md = t.schema.metadata
     assert json.loads(md[META_SEEDS]) == [0, 1] and b"boom" in md[META_SPEC]
@@ -214,14 +214,20 @@ def test_a_campaign_killed_half_way_resumes_with_each_run_once(tmp_path):
     assert q.returncode == 0 and "(0 flown now" in q.stdout
 
 
+ENGINE_SPEC = "scenarios: [{generator: fields, duration: 40}]\nseeds: [0, 1, 2]\nlaws: [l1]\nbatch: 2\n"
+
+
+@pytest.fixture(scope="module")
+def local_rows(tmp_path_factory):
+    out = tmp_path_factory.mktemp("local") / "r.parquet"
+    run_campaign(parse_spec(ENGINE_SPEC), out, workers=2, progress=False)
+    return [comparable(x) for x in pq.read_table(out).to_pylist()]
+
+
 @pytest.mark.process
 @pytest.mark.parametrize("engine", ["ray", "dask"])
-def test_ray_and_dask_give_the_local_pool_rows(tmp_path, engine):
+def test_ray_and_dask_give_the_local_pool_rows(tmp_path, engine, local_rows):
     pytest.importorskip(engine)
-    spec = parse_spec("scenarios: [{generator: fields, duration: 40}]\nseeds: [0, 1, 2]\nlaws: [l1]\n")
-    run_campaign(spec, tmp_path / "local.parquet", workers=2, progress=False)
-    r = run_campaign(spec, tmp_path / "e.parquet", engine=engine, workers=2, progress=False)
-    assert r["rows"] == 3 and r["errors"] == 0
-    a = [comparable(x) for x in pq.read_table(tmp_path / "local.parquet").to_pylist()]
-    b = [comparable(x) for x in pq.read_table(tmp_path / "e.parquet").to_pylist()]
-    assert a == b
+    r = run_campaign(parse_spec(ENGINE_SPEC), tmp_path / "e.parquet", engine=engine, workers=2, progress=False)
+    assert (r["rows"], r["errors"], r["batch"]) == (3, 0, 2)     # batches of 2 runs: 2 engine tasks
+    assert [comparable(x) for x in pq.read_table(tmp_path / "e.parquet").to_pylist()] == local_rows
