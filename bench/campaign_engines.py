@@ -69,6 +69,8 @@ def main(argv=None):
               f"({r['wall_s']:.1f} s in the engine loop), {n_h:6.0f} runs/h; sum of runs {sum_task:.1f} s "
               f"(flights alone {sum_flight:.1f} s); overhead {wall * workers / sum_task - 1:+.1%}; "
               f"rows identical to the first engine: {'-' if same is None else same}; load {l0} -> {load()}")
+        print(f"{'':9s}first rows after {r['first_rows_s']:.1f} s (the engine's start and a first batch); "
+              f"from there {r['steady_runs_per_h'] or 0:.0f} runs/h")
     if "local1" in res and "local2" in res:
         print(f"local pool 2 workers / 1 worker: {res['local2'] / res['local1']:.2f}x the runs per hour")
     for e in ("ray", "dask"):

@@ -43,16 +43,24 @@ def main(argv=None):
                          f"seeds: {{from: 0, count: {args.n}}}\n")
     out = d / "r.parquet"
     for p in [out, *(out.with_name(out.name + ".parts").glob("*"))]:
-        p.unlink()
+        p.unlink(missing_ok=True)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     cmd = [sys.executable, "-m", "uqh_sitl.cli", "campaign", "run", str(spec_path), "--out", str(out),
            "--workers", str(args.workers), "--quiet"]
     store = Store(out)
     t0 = time.perf_counter()
     p = subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    parts = out.with_name(out.name + ".parts")
+    counted = {}                 # part file -> rows (a part is whole once renamed into place)
     while p.poll() is None:
-        time.sleep(1.0)
-        if len(store.done_keys()) >= args.n // 2:
+        time.sleep(2.0)
+        for f in parts.glob("part-*.parquet"):
+            if f not in counted:
+                try:
+                    counted[f] = pq.read_metadata(f).num_rows
+                except OSError:          # merged away meanwhile
+                    pass
+        if sum(counted.values()) >= args.n // 2:
             os.killpg(p.pid, signal.SIGKILL)
             break
     p.wait()

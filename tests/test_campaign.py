@@ -184,9 +184,20 @@ def test_local_pool_rows_equal_in_process_rows_and_an_error_is_a_row(tmp_path, m
         assert (tmp_path / "rep" / png).read_bytes()[:4] == b"\x89PNG"
 
 
+def _stop_when_parts(p, parts, n_parts, sig):
+    try:
+        deadline = time.monotonic() + 240
+        while len(list(parts.glob("part-*.parquet"))) < n_parts and time.monotonic() < deadline \
+                and p.poll() is None:
+            time.sleep(0.05)
+    finally:
+        os.killpg(p.pid, sig)
+        p.wait(timeout=60)
+
+
 @pytest.mark.process
-def test_a_campaign_killed_half_way_resumes_with_each_run_once(tmp_path):
-    n = 8
+def test_a_campaign_interrupted_then_killed_resumes_with_each_run_once(tmp_path):
+    n = 9
     spec = spec_file(tmp_path, f"name: kill\nscenarios: [{{generator: fields, duration: 40}}]\n"
                                f"seeds: {{from: 0, count: {n}}}\n")
     out = tmp_path / "r.parquet"
@@ -194,17 +205,19 @@ def test_a_campaign_killed_half_way_resumes_with_each_run_once(tmp_path):
     env = {**os.environ, "PYTHONPATH": os.getcwd()}
     cmd = [sys.executable, "-m", "uqh_sitl.cli", "campaign", "run", str(spec), "--out", str(out),
            "--workers", "2", "--quiet"]
-    p = subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    try:
-        deadline = time.monotonic() + 240
-        while len(list(parts.glob("part-*.parquet"))) < 3 and time.monotonic() < deadline and p.poll() is None:
-            time.sleep(0.05)
-    finally:
-        os.killpg(p.pid, signal.SIGKILL)
-        p.wait(timeout=30)
-    assert not out.exists()
+    # Ctrl-C (SIGINT to the process group, as a terminal sends it): exit 130, rows compacted
+    p = subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True)
+    _stop_when_parts(p, parts, 1, signal.SIGINT)
+    err = p.stderr.read()
+    assert p.returncode == 130 and "interrupted" in err and "Traceback" not in err, err
+    first = pq.read_table(out).column("key").to_pylist()
+    assert 1 <= len(first) < n and not parts.exists()
+    # SIGKILL of the CLI and its pool: the file plus the parts written so far
+    p = subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _stop_when_parts(p, parts, 2, signal.SIGKILL)
     before = Store(out).done_keys()
-    assert 3 <= len(before) < n
+    assert set(first) < before and len(before) < n
     q = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     assert q.returncode == 0, q.stderr
     assert f"{n} rows" in q.stdout and f"({n - len(before)} flown now, {len(before)} already there" in q.stdout

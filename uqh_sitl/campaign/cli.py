@@ -10,6 +10,7 @@ from pathlib import Path
 from autopilot.common.cli import EXIT_BAD_INPUT, EXIT_OK
 
 EXIT_INTERRUPTED = 130
+FLUSH_EVERY_S = 1.0     # rows returned are written within this long (a part file costs 5-20 ms)
 ENGINES = ("local", "ray", "dask")   # engines.ENGINES (not imported here: `uqh-sitl run` loads no pyarrow)
 
 
@@ -68,15 +69,24 @@ def run_campaign(spec, out, engine: str = "local", workers: int | None = None, a
     t0 = time.perf_counter()
     flown = errors = 0
     sum_wall = 0.0
+    t_first = first_n = t_last = None      # the first and last batch back (the engine's start and stop aside)
+    buf, last_flush = [], time.monotonic()
     try:
         if todo:
             for rows in run_engine(engine, batches(todo, size), workers, address):
-                store.append(rows)
+                buf.extend(rows)
+                if time.monotonic() - last_flush >= FLUSH_EVERY_S:
+                    store.append(buf)
+                    buf, last_flush = [], time.monotonic()
+                if t_first is None:
+                    t_first, first_n = time.perf_counter() - t0, len(rows)
+                t_last = time.perf_counter() - t0
                 flown += len(rows)
                 errors += sum(r.get("error") is not None for r in rows)
                 sum_wall += sum(r["task_wall_s"] for r in rows)
                 bar.update(len(rows))
     finally:
+        store.append(buf)         # also on Ctrl-C or an engine's failure: nothing returned is lost
         bar.close()
         wall = time.perf_counter() - t0
         info = {"name": spec.name, "runs": len(spec.tasks), "engine": engine, "workers": workers,
@@ -86,7 +96,9 @@ def run_campaign(spec, out, engine: str = "local", workers: int | None = None, a
                                 META_SEEDS: seeds_meta(spec.seeds), META_INFO: json.dumps(info)},
                                order=[t["key"] for t in spec.tasks])
     return {"flown": flown, "errors": errors, "wall_s": wall, "sum_task_wall_s": sum_wall, "rows": n_rows,
-            "already": len(done), "runs": len(spec.tasks), "batch": size, "workers": workers}
+            "already": len(done), "runs": len(spec.tasks), "batch": size, "workers": workers,
+            "first_rows_s": t_first, "steady_runs_per_h": (flown - first_n) / (t_last - t_first) * 3600
+            if t_first is not None and t_last > t_first and flown > first_n else None}
 
 
 def cmd_campaign_run(args) -> int:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import multiprocessing as mp
 import os
+import signal
 import sys
 
 from .runner import run_batch
@@ -62,12 +63,18 @@ def warm_up() -> None:
     run_scenario(scn)
 
 
+def _ignore_sigint() -> None:
+    """Ctrl-C reaches the whole process group: the parent stops the pool and keeps the
+    rows; the workers must not die mid-write with a traceback each."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def run_local(batch_list, workers: int):
     method = "fork" if sys.platform.startswith("linux") else "spawn"
     if method == "fork":
         warm_up()
     ctx = mp.get_context(method)
-    pool = ctx.Pool(workers)
+    pool = ctx.Pool(workers, initializer=_ignore_sigint)
     try:
         for rows in pool.imap_unordered(run_batch, batch_list, chunksize=1):
             yield rows
