@@ -156,7 +156,8 @@ def cmd_campaign_report(args) -> int:
 def add_parser(sub) -> None:
     """The `campaign` sub-command of uqh-sitl (uqh_sitl/cli.py)."""
     c = sub.add_parser("campaign", help="fly a campaign spec (seeds x scenarios x laws x params) and report on it")
-    csub = c.add_subparsers(dest="campaign_command", required=True, parser_class=type(c))
+    csub = c.add_subparsers(dest="campaign_command", required=True, metavar="{run,report}",
+                            parser_class=type(c))
     r = csub.add_parser("run", help="fly the runs of SPEC missing from RESULTS (resumable)")
     r.add_argument("spec", help="campaign spec YAML (docs/campaigns.md)")
     r.add_argument("--out", required=True, help="results Parquet file")

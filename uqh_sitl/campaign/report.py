@@ -177,7 +177,13 @@ def plot_worst(flights, path: Path) -> None:
     cols = min(n, 2)
     fig, axes = plt.subplots((n + cols - 1) // cols, cols, figsize=(6.5 * cols, 5.5 * ((n + cols - 1) // cols)),
                              squeeze=False)
+    from ..judge import Zones
     for ax, (r, scn, res) in zip(axes.flat, flights):
+        zones = Zones(scn.obstacles, res.margin_m).union
+        for p in (zones.geoms if hasattr(zones, "geoms") else [zones]):
+            if not p.is_empty:
+                ax.fill(*p.exterior.xy, color="orange", alpha=0.15, lw=0)
+                ax.plot(*p.exterior.xy, color="orange", lw=0.7, ls="--")
         for o in scn.obstacles:
             if isinstance(o, Circle):
                 ax.add_patch(plt.Circle(o.center, o.radius, color="0.35"))
@@ -186,9 +192,11 @@ def plot_worst(flights, path: Path) -> None:
         px, py = zip(*scn.path)
         ax.plot(px, py, "k:", lw=1, label="mission legs")
         ax.plot(px, py, "r+", ms=8)
-        ax.plot(res.xs, res.ys, "b-", lw=1.1, label="flown")
+        ax.plot(res.xs, res.ys, "b-", lw=1.1, label=f"flown (safety zones {res.margin_m:g} m dashed)")
         ax.plot(*scn.start, "go", ms=6)
         ax.plot(*scn.goal, "r*", ms=11)
+        if res.collided and res.xs:
+            ax.plot(res.xs[-1], res.ys[-1], "kX", ms=11, label="collision")
         ax.set_aspect("equal")
         ax.grid(alpha=0.3)
         ax.set_title(f"{r['scenario']} seed {r['seed']} {r['law']}: {r['outcome']}, clearance "

@@ -79,8 +79,13 @@ class Store:
         return t.take(keep) if len(keep) < len(keys) else t
 
     def done_keys(self) -> set:
-        t = self.read()
-        return set(t.column("key").to_pylist()) if t is not None else set()
+        """The keys stored (the key column only: cheap at 10^6 rows)."""
+        keys = set()
+        files = ([self.out] if self.out.exists() else []) + \
+            (sorted(self.parts.glob("part-*.parquet")) if self.parts.is_dir() else [])
+        for f in files:
+            keys.update(pq.read_table(f, columns=["key"]).column("key").to_pylist())
+        return keys
 
     # ---------------------------------------------------------------- writing
     def _table(self, rows) -> pa.Table:
