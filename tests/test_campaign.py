@@ -125,6 +125,8 @@ def test_store_writes_parts_as_rows_come_and_compacts_once_each(tmp_path):
     assert t.column("min_clearance_m").to_pylist() == [4.0, 4.0, 4.0]
     assert t.column("AVD_MARGIN").to_pylist() == [None, None, 4.0]
     assert t.schema.metadata[b"uqh.campaign.spec"] == b"x: 1"
+    empty = Store(tmp_path / "e.parquet")        # nothing flown (an engine that never started)
+    assert empty.compact({}) == 0 and not empty.out.exists() and not empty.parts.exists()
 
 
 def test_wilson_interval_known_values():

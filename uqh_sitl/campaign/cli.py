@@ -124,9 +124,8 @@ def cmd_campaign_run(args) -> int:
         except Exception as e:
             return _fail(f"--out {args.out}: not a campaign results file ({type(e).__name__})")
     if args.engine != "local":
-        try:
-            __import__(args.engine)
-        except ImportError:
+        import importlib.util
+        if importlib.util.find_spec({"ray": "ray", "dask": "distributed"}[args.engine]) is None:
             return _fail(f"--engine {args.engine} needs {args.engine}: pip install 'uqh[{args.engine}]'")
     try:
         r = run_campaign(spec, out, args.engine, args.workers, args.address, args.batch,

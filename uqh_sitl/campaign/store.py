@@ -122,8 +122,8 @@ class Store:
         """The file and the parts -> one RESULTS.parquet with the metadata; returns the rows.
         order: the keys in the spec's order (rows not in it keep theirs, after)."""
         t = self.read()
-        if t is None:
-            t = self._table([])
+        if t is None:            # nothing flown (an engine that did not start): write nothing
+            return 0
         if order is not None:
             pos = {k: i for i, k in enumerate(order)}
             keys = t.column("key").to_pylist()
