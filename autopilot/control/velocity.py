@@ -17,19 +17,29 @@ class VelocityLoops:
     def configure(self, vel_kp, vel_ki, lat_kp, tilt_max_rad):
         self.vel_kp, self.vel_ki, self.vel_lat_kp = vel_kp, vel_ki, lat_kp
         self.tilt_max = tilt_max_rad
+        self.a_lim = GRAVITY_MPS2 * math.tan(tilt_max_rad)    # the lean angle's acceleration
 
     def reset(self):
         self.u_int = 0.0
 
     def attitude_targets(self, ax_fwd: float, ay_right: float):
         """Horizontal acceleration in the heading frame -> (theta_d, phi_d).
-        theta > 0 accelerates along the heading, phi > 0 to its right (Eq. 1)."""
+        theta > 0 accelerates along the heading, phi > 0 to its right (Eq. 1).
+
+        The lean angle (the thrust's angle from the vertical, acos(cos theta cos phi)) is
+        limited to ANGLE_MAX as ArduCopter limits it, not each angle on its own (both at
+        35 deg lean the vehicle 47 deg): the acceleration is scaled to g tan(ANGLE_MAX)
+        at most, then Eq. 1 inverted exactly with the hover thrust m g / (cos theta cos phi):
+        forward g tan(theta), right g tan(phi) / cos(theta)."""
         g = GRAVITY_MPS2
-        tmax = self.tilt_max
+        a2 = ax_fwd * ax_fwd + ay_right * ay_right
+        a_lim = self.a_lim
+        if a2 > a_lim * a_lim:
+            k = a_lim / math.sqrt(a2)
+            ax_fwd *= k
+            ay_right *= k
         th = math.atan2(ax_fwd, g)
-        ph = math.atan2(ay_right, g)
-        return (tmax if th > tmax else (-tmax if th < -tmax else th),
-                tmax if ph > tmax else (-tmax if ph < -tmax else ph))
+        return th, math.atan2(ay_right * math.cos(th), g)
 
     def cruise_accel(self, dt: float, U_ref: float, psi_d: float, vx: float, vy: float, psi: float,
                      a_ff: float = 0.0):

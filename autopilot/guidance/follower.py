@@ -73,6 +73,7 @@ class LegFollower:
         self.stop_at_end = True
         self.next_end = None               # where the next leg ends (its safe point), or None
         self.next_speed = math.inf         # the next leg's speed when lower (m/s)
+        self.corner_speed = math.inf       # the speed the waypoint's corner is flown at, at most (m/s)
         self.mode = DONE
         self.route: LegRoute | None = None
         self.path: Path | None = None
@@ -127,11 +128,12 @@ class LegFollower:
         return pl.safe_point(x, y) or (x, y)
 
     def start(self, x0: float, y0: float, x1: float, y1: float, radius_m: float, stop_at_end: bool,
-              next_xy=None, next_speed_mps: float = math.nan) -> None:
+              next_xy=None, next_speed_mps: float = math.nan, corner_speed_mps: float = math.nan) -> None:
         """Follow the leg (x0, y0) -> (x1, y1); an end inside a safety zone is moved to
         its nearest safe point. next_xy: where the next leg goes (turn anticipation),
         when the leg does not stop at its end; next_speed_mps: that leg's speed, braked
-        to before the waypoint's corner when lower (NaN: unchanged)."""
+        to before the waypoint's corner when lower (NaN: unchanged); corner_speed_mps: the
+        corner's own limit (the entry of a steep next leg), on its arc only."""
         end = self.safe_point(x1, y1)
         if end != (x1, y1):
             self.events.append(SafePointUsed(x1, y1, end[0], end[1]))
@@ -155,6 +157,7 @@ class LegFollower:
         self.stop_at_end = stop_at_end
         self.next_end = None
         self.next_speed = next_speed_mps if next_speed_mps > 0.0 else math.inf   # (NaN > 0 is False)
+        self.corner_speed = corner_speed_mps if corner_speed_mps > 0.0 else math.inf
         if not stop_at_end and next_xy is not None:
             self.next_end = self.safe_point(*next_xy)
         self.mode = PATH
@@ -255,8 +258,8 @@ class LegFollower:
         zs = pl.zones if pl is not None else None
         ccfg = self._corner_cfg()
         self.path = build_path(pts, kinds, tags, wp_index, ccfg, zs, head=head)
-        if self.next_speed != math.inf and self.exit is not None:
-            _cap_from_waypoint(self.path, self.next_speed, ccfg)
+        if (self.next_speed != math.inf or self.corner_speed != math.inf) and self.exit is not None:
+            _cap_from_waypoint(self.path, self.next_speed, self.corner_speed, ccfg)
         self.k = 0
         self._set_track_piece(m)
 
@@ -471,13 +474,15 @@ class LegFollower:
             self.accel_ff = -ff * g * min(U, v + 1.0) / (1.0 + g * tau_b)
         return v
 
-def _cap_from_waypoint(path: Path, v: float, ccfg: CornerConfig) -> None:
-    """The next leg's speed v on the path from the waypoint's corner on (its arc and the
-    next leg's pieces), so that the braking profile reaches it before the corner."""
+def _cap_from_waypoint(path: Path, v_next: float, v_corner: float, ccfg: CornerConfig) -> None:
+    """The next leg's speed v_next on the path from the waypoint's corner on (its arc and
+    the next leg's pieces, which the next leg carries on with), and v_corner on the
+    corner's arc alone, so that the braking profile reaches them before the corner."""
     k0 = path.after_wp
     if path.wp_arc is not None:
         k0 = next((k for k, e in enumerate(path.elems) if e is path.wp_arc), k0)
     for k in range(k0, len(path.elems)):
+        v = v_next if k >= path.after_wp else min(v_next, v_corner)
         if path.cap[k] > v:
             path.cap[k] = v
     path.finish(ccfg.accel_mps2, ccfg.a_turn_mps2 / 0.8)

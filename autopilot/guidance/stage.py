@@ -28,6 +28,7 @@ from .follower import LegFollower
 
 U_3D_MIN_MPS = 0.3         # the slowest a 3-D leg slows to for its height (a stop short never arrives)
 LEG_ALT_DONE_M = 0.5       # a leg that stops at its end is done once this close to its altitude
+LEG_ALT_PASS_M = 0.8       # a leg that goes on farther off its altitude stops and waits for it
 Z_DECEL_MPS2 = 0.5          # a held height's setpoint slows down to its target at this rate (the height loop's integrator overshoots a faster stop)
 
 
@@ -55,6 +56,7 @@ class Guidance:
         self.psi_d = 0.0
         self.z_d = 0.0
         self.vz_d = 0.0                 # a 3-D leg's vertical rate setpoint (m/s)
+        self._alt_wait = False          # the leg's end reached off its altitude: holding for it
         self.hold = (0.0, 0.0, 0.0)
         self.leg_z = math.nan
         self.leg_seq = 0                # counts mission legs (reports compare per leg)
@@ -132,13 +134,18 @@ class Guidance:
                 st.follow = f.mode
                 if f.mode == DONE:
                     self.hold = (f.end_point[0], f.end_point[1], self.leg_z if not math.isnan(self.leg_z) else self.z_d)
-                    if not target.stop_at_end or self._at_leg_altitude(m):
+                    # the leg is done at its waypoint's altitude (ArduCopter's 3-D
+                    # destination); a leg that would go on more than LEG_ALT_PASS_M off
+                    # it stops at the end instead and waits for the height
+                    if self._at_leg_altitude(m, LEG_ALT_DONE_M if target.stop_at_end else LEG_ALT_PASS_M):
                         st.done = target
                         st.end_xy = f.end_point
+                    else:
+                        self._alt_wait = True
                 elif f.mode == NO_PATH:
                     st.no_path = True
                     self.hold = (m.x, m.y, self.z_d if self.z_d > 0.5 else m.z)
-            if f.active or (f.mode == DONE and not target.stop_at_end):
+            if f.active or (f.mode == DONE and not target.stop_at_end and not self._alt_wait):
                 # cruise (on past a leg's end that does not stop, until the next leg)
                 sp.horizontal = COURSE
                 sp.course_rad = self.psi_d
@@ -166,7 +173,7 @@ class Guidance:
             # stopped at the leg's end: its altitude, approached as a hold approaches one;
             # the leg is done once it is there (ArduCopter's 3-D destination)
             vz_d = self._ramp_z(self.hold[2], dt)
-            if st.done is None and f.mode == DONE and self._at_leg_altitude(m):
+            if st.done is None and f.mode == DONE and self._at_leg_altitude(m, LEG_ALT_DONE_M):
                 st.done = target
                 st.end_xy = f.end_point
         elif isinstance(target, TakeOff):
@@ -233,21 +240,20 @@ class Guidance:
         self.z_d = z
         return self.vz_d, u_lim
 
-    def _next_leg_speed(self, target) -> float:
-        """The speed the next leg may be entered at (NaN: no limit): its own when lower
-        (next_speed_mps), and on a steep next leg the horizontal speed at which its climb
-        or descent, from rest at WPNAV_ACCEL_Z, arrives with it (_leg_height's limit)."""
-        v = target.next_speed_mps
+    def _steep_entry_speed(self, target) -> float:
+        """The speed a steep next leg may be entered at (NaN: no limit): the horizontal
+        speed at which its climb or descent, from rest at WPNAV_ACCEL_Z, arrives with it
+        over the straight distance between the waypoints (_leg_height's limit; a detour
+        only makes the leg longer, and its own limit then applies)."""
         z1, z2, nxy = target.z_m, target.next_z_m, target.next_xy
         if nxy is None or math.isnan(z1) or math.isnan(z2):
-            return v
+            return math.nan
         adz = abs(z2 - z1)
         if adz < 0.5:
-            return v
+            return math.nan
         L = math.hypot(nxy[0] - target.x1_m, nxy[1] - target.y1_m)
         u = L / self._climb_time_s(adz, z2 > z1, 0.0)
-        u = u if u > U_3D_MIN_MPS else U_3D_MIN_MPS
-        return u if not v <= u else v        # (NaN v: u)
+        return u if u > U_3D_MIN_MPS else U_3D_MIN_MPS
 
     def _climb_time_s(self, adz: float, up: bool, vz_along: float) -> float:
         """Time the height setpoint takes over adz metres (s): at the rate limit, with the
@@ -261,9 +267,9 @@ class Guidance:
         vz0 = vz_along if vz_along < v else v
         return adz / v + (v - vz0) * (v - vz0) / (2.0 * az * v) + v / (2.0 * az)
 
-    def _at_leg_altitude(self, m) -> bool:
+    def _at_leg_altitude(self, m, tol_m: float) -> bool:
         z = self.leg_z
-        return math.isnan(z) or abs(m.z - z) < LEG_ALT_DONE_M
+        return math.isnan(z) or abs(m.z - z) < tol_m
 
     def _ramp_z(self, z: float, dt: float) -> float:
         """Move the height setpoint to z at the climb rate, slowing down over the last
@@ -317,8 +323,10 @@ class Guidance:
         st.no_path = False
         if isinstance(target, FlyLeg):
             f = self.follower
+            self._alt_wait = False
             f.start(target.x0_m, target.y0_m, target.x1_m, target.y1_m, target.radius_m, target.stop_at_end,
-                    next_xy=target.next_xy, next_speed_mps=self._next_leg_speed(target))
+                    next_xy=target.next_xy, next_speed_mps=target.next_speed_mps,
+                    corner_speed_mps=self._steep_entry_speed(target))
             self.leg_z = target.z_m
             self._next_guid = -math.inf
             self.leg_seq += 1
