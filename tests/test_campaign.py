@@ -104,6 +104,17 @@ def test_a_generator_is_registered_with_one_line(monkeypatch):
         parse_spec("scenarios: [{generator: straight, n: x}]\nseeds: [1]\n")
 
 
+@pytest.mark.flight
+def test_the_hard_family_is_judged_with_its_own_bounds():
+    from uqh_sitl.campaign.runner import run_task
+    from uqh_sitl.missions import fly_mission
+    s = parse_spec("scenarios: [{generator: hard}]\nseeds: [3]\n")
+    row = run_task(s.tasks[0])
+    _scn, _info, _res, v = fly_mission(3, False, family="hard")     # as bench/missions.py judges it
+    assert row["scenario"] == "hard-3" and row["passed"] == v.passed
+    assert row["time_ratio_kin"] == v.time_ratio_kin and row["ref_time_kin_s"] == v.ref_time_kin_s
+
+
 # ------------------------------------------------------------------ store, statistics (fast)
 
 def _row(key, **kw):

@@ -16,7 +16,7 @@ from typing import Callable
 @dataclass(frozen=True)
 class Generator:
     make: Callable            # (seed, **options) -> Scenario
-    judge: bool = False       # judge every run with uqh_sitl.judge.judge_run
+    judge: bool | dict = False   # judge every run with uqh_sitl.judge.judge_run (a dict: with these bounds)
     options: dict = field(default_factory=dict)   # option name -> type (bool, int, float)
     doc: str = ""
 
@@ -24,6 +24,16 @@ class Generator:
 def _missions(seed: int, noisy: bool = False):
     from ..missions import generate_mission
     return generate_mission(seed, noisy)[0]
+
+
+def _hard(seed: int, noisy: bool = False):
+    from ..missions import generate_mission
+    return generate_mission(seed, noisy, family="hard")[0]
+
+
+def _hard_bounds() -> dict:
+    from ..missions import judge_bounds
+    return judge_bounds("hard")
 
 
 def _fields(seed: int, duration: float = 90.0):
@@ -34,6 +44,9 @@ def _fields(seed: int, duration: float = 90.0):
 GENERATORS: dict[str, Generator] = {
     "missions": Generator(_missions, judge=True, options={"noisy": bool},
                           doc="the random multi-leg missions (uqh_sitl.missions.generate_mission)"),
+    "hard": Generator(_hard, judge=_hard_bounds(), options={"noisy": bool},
+                      doc="the harder missions of issue 13: per-waypoint altitudes and speeds, walls, passages "
+                          "(uqh_sitl.missions.generate_mission family='hard'), judged with its bounds"),
     "fields": Generator(_fields, judge=True, options={"duration": float},
                         doc="the paper's single-leg random obstacle fields (uqh_sitl.fields.random_field)"),
 }

@@ -97,7 +97,7 @@ def run_task(task) -> dict:
         row["cpu_time_s"] = res.cpu_time_s
         if task.get("judge"):
             from ..judge import judge_run
-            v = judge_run(res)
+            v = judge_run(res, **(task["judge"] if isinstance(task["judge"], dict) else {}))
             row.update(passed=v.passed, n_waypoints=len(v.waypoints) + 1,
                        waypoints_passed=v.n_passed_in_order + (1 if v.goal_reached else 0),
                        all_waypoints_in_order=v.all_waypoints_in_order, goal_reached=v.goal_reached,
