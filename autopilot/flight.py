@@ -3,6 +3,8 @@ exchange step, returning four PWM commands (0..1 of uc_max).
 
     navigation (modes, mission sequencer, land detector, failsafes)  --NavTarget-->
     guidance (leg follower: the paper's law + EKF, detours from avoidance)  --Setpoint-->
+    safety layer (avoidance/safety.py: the horizontal velocity demand limited so that
+                  the vehicle can stop before AVOID_MARGIN)  --Setpoint-->
     control (velocity, height PID, fuzzy-PD attitude, mixer)  --> PWM
 
 This module only wires the stages together: it builds them, turns the parameter table
@@ -15,12 +17,15 @@ import dataclasses
 import math
 
 from .avoidance.planner import DetourPlanner, PlannerConfig
+from .avoidance.safety import Behaviour, SafetyConfig, SafetyLayer
 from .avoidance.zones import SafetyZones
 from .control.airframe import Airframe
 from .control.controller import ControlConfig, Controller, FuzzyRange
 from .guidance.ekf import CrossTrackEKF
 from .guidance.follower import FollowerConfig, LegFollower
 from .guidance.laws import make_law
+from .common.frames import tilt_accel_enu
+from .common.messages import COURSE, MOTORS_RUN, VELOCITY, Setpoint
 from .guidance.stage import Guidance, GuidanceConfig
 from .navigation.dead_reckoning import DeadReckoning
 from .navigation.failsafe import FailsafeConfig, FenceConfig
@@ -37,6 +42,8 @@ class FlightStack:
         self.guidance = Guidance(GuidanceConfig(), self.follower)
         self.nav = Navigator(NavConfig(), safe_point=self.follower.safe_point)
         self.control = Controller()
+        self.safety = SafetyLayer()
+        self._sp_safe = Setpoint()   # the setpoint as limited (guidance's own is left alone)
         self.obstacles: list = []
         self.inclusion: list = []    # inclusion fence shapes (Polygon / Circle), ENU
         self.dr = DeadReckoning()    # flies on while the position stream is lost
@@ -60,6 +67,7 @@ class FlightStack:
             self.inclusion = list(inclusion)
         self.obstacles = list(obstacles)
         self.nav.set_fence_geometry(self.obstacles, self.inclusion)
+        self.safety.set_obstacles(self.obstacles)   # the true outlines, not the zones
         self._zones_key = self._zones_params()
         margin, gap, fence_margin = self._zones_key
         zones = SafetyZones(self.obstacles, margin, gap, inclusion=self.inclusion, fence_margin_m=fence_margin) \
@@ -123,6 +131,11 @@ class FlightStack:
         def fz(pre):
             return FuzzyRange(p[pre + "_KP_MIN"], p[pre + "_KP_MAX"], p[pre + "_KD_MIN"], p[pre + "_KD_MAX"],
                               p[pre + "_E_RNG"], p[pre + "_DE_RNG"])
+        # the safety layer reacts within the velocity loop's time constant (1 / VEL_LAT_KP)
+        # plus the attitude's response (~0.1 s); AVOID_ENABLE bit 0: the fences' outlines
+        self.safety.configure(SafetyConfig(
+            enable=bool(p["AVOID_ENABLE"] & 1), margin_m=p["AVOID_MARGIN"], behave=Behaviour(p["AVOID_BEHAVE"]),
+            accel_mps2=p["AVOID_ACCEL_MAX"], reaction_s=1.0 / max(p["VEL_LAT_KP"], 0.5) + 0.3))
         self.control.configure(ControlConfig(
             yaw=fz("YAW"), pitch=fz("PIT"), roll=fz("ROL"), hgt_kp=p["HGT_KP"], hgt_ki=p["HGT_KI"],
             hgt_kd=p["HGT_KD"], hgt_imax_N=p["HGT_IMAX"], vel_kp=p["VEL_KP"], vel_ki=p["VEL_KI"],
@@ -170,20 +183,43 @@ class FlightStack:
         m = self.dr.update(m)        # (m itself when valid)
         target = nav.step(m, self.guidance.status)
         sp = self.guidance.step(target, m, dt, nav.speed_mps, nav.yaw)
+        if sp.motors == MOTORS_RUN:
+            sp = self._safety_limit(sp, m)
         self.pwm = self.control.step(sp, m, dt)
         self.dr.set_thrust(self.pwm)
         return self.pwm
 
+    def _safety_limit(self, sp, m):
+        """The horizontal demand (a course and speed, or a velocity) through the safety
+        layer; when it limits, control flies the limited velocity (VELOCITY: the stiffer
+        of the two loops, so the braking it plans is flown), else sp unchanged."""
+        if sp.horizontal == COURSE:
+            vdx, vdy = sp.speed_mps * math.cos(sp.course_rad), sp.speed_mps * math.sin(sp.course_rad)
+        else:
+            vdx, vdy = sp.vx_mps, sp.vy_mps
+        ax, ay = tilt_accel_enu(m.phi, m.theta, m.psi)
+        lx, ly = self.safety.limit(m.t, m.x, m.y, m.vx, m.vy, vdx, vdy, ax, ay)
+        if not self.safety.acting:
+            return sp
+        out = self._sp_safe
+        for name in Setpoint.__slots__:
+            setattr(out, name, getattr(sp, name))
+        out.horizontal = VELOCITY
+        out.vx_mps, out.vy_mps = lx, ly
+        out.accel_fwd_mps2 = 0.0
+        return out
+
     # -- events ---------------------------------------------------------------------------
     def has_events(self) -> bool:
-        return bool(self.nav.events or self.follower.events)
+        return bool(self.nav.events or self.follower.events or self.safety.events)
 
     def take_events(self) -> list:
         """The stages' typed events since the last call (common/events.py), in order of
-        the stages: navigation's, then guidance's."""
-        out = self.nav.events + self.follower.events
+        the stages: navigation's, then guidance's, then the safety layer's."""
+        out = self.nav.events + self.follower.events + self.safety.events
         self.nav.events.clear()
         self.follower.events.clear()
+        self.safety.events.clear()
         return out
 
     # -- for telemetry and reports -------------------------------------------------------------
@@ -194,6 +230,11 @@ class FlightStack:
     @property
     def landed(self) -> bool:
         return self.nav.landed
+
+    @property
+    def safety_acting(self) -> bool:
+        """The safety layer limited the last step's demand."""
+        return self.safety.acting
 
     @property
     def avoiding(self) -> bool:

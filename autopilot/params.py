@@ -64,6 +64,13 @@ _SPECS = [
     ParamSpec("AVD_CUT", 0.5, float, "corner arcs on a route may cut this far into a safety zone (m)", 0.0, 50.0),
     ParamSpec("AVD_HYST", 1.0, float, "a route is re-planned only when the vehicle is this far off it, into a zone (m)", 0.0, 20.0),
     ParamSpec("AVD_RATE_HZ", 10.0, float, "rate of the blocking checks (Hz)", 1.0, 50.0),
+    # the safety layer under the planner (ArduCopter's AC_Avoid simple avoidance, avoidance/safety.py)
+    ParamSpec("AVOID_ENABLE", 3, int, "safety layer sources, bitmask as ArduCopter: 1 fence (exclusion "
+              "fences' outlines), 2 proximity, 4 beacon (2 and 4: no such sensors yet)", 0, 7),
+    ParamSpec("AVOID_MARGIN", 2.0, float, "the safety layer stops the vehicle this far from an obstacle (m)", 0.5, 10.0),
+    ParamSpec("AVOID_BEHAVE", 0, int, "safety layer: 0 slide along the boundary, 1 stop (scale the whole demand)", 0, 1),
+    ParamSpec("AVOID_ACCEL_MAX", 5.0, float, "braking the safety layer plans with (m/s/s); below the tilt "
+              "limit's g tan(ANGLE_MAX)", 0.5, 9.0),
     # corners (docs/paper.md §6)
     ParamSpec("GD_WP_CUT", 0.6, float, "the arc at a waypoint passes within this fraction of its acceptance radius", 0.05, 1.0),
     # height PID (Eq. 14) + hover feed-forward

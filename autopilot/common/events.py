@@ -142,6 +142,24 @@ class AvoidanceCleared(Event):
 
 
 @dataclass(frozen=True, slots=True)
+class SafetyLimited(Event):
+    """The safety layer (avoidance/safety.py) has started limiting the velocity demand
+    (demand_mps -> limited_mps on that step), the nearest boundary considered
+    margin_left_m outside AVOID_MARGIN (negative: inside it); slide or stop per
+    AVOID_BEHAVE. Rate-limited by the layer."""
+    slide: bool
+    demand_mps: float
+    limited_mps: float
+    margin_left_m: float
+    severity = Severity.WARNING
+
+    @property
+    def text(self) -> str:
+        how = "sliding" if self.slide else "stopping"
+        return f"Avoid: {how}, obstacle {self.margin_left_m:.1f} m beyond margin, demand {self.demand_mps:.1f} m/s"
+
+
+@dataclass(frozen=True, slots=True)
 class NoPath(Event):
     reason: str
     severity = Severity.CRITICAL

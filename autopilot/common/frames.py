@@ -38,6 +38,17 @@ def heading_ned_to_enu(fwd: float, right: float, down: float, psi_enu: float):
     return fwd * c + right * s, fwd * s - right * c, -down
 
 
+def tilt_accel_enu(phi: float, theta: float, psi: float):
+    """The horizontal acceleration (ENU, m/s^2) that the tilt phi/theta/psi (Eq. 1)
+    gives at the thrust that holds the height (u = m g / (cos theta cos phi)): the
+    thrust direction of Eq. 1 scaled by g / (cos theta cos phi)."""
+    sps, cps = math.sin(psi), math.cos(psi)
+    sph, cph = math.sin(phi), math.cos(phi)
+    sth, cth = math.sin(theta), math.cos(theta)
+    k = GRAVITY_MPS2 / max(cth * cph, 0.2)
+    return (sps * sph + cps * sth * cph) * k, (sps * sth * cph - cps * sph) * k
+
+
 def wrap_pi(a: float) -> float:
     """Wrap an angle to (-pi, pi]."""
     a = math.fmod(a + math.pi, 2.0 * math.pi)

@@ -1,0 +1,239 @@
+"""The safety layer under the planner (ArduCopter's AC_Avoid, simple avoidance;
+docs/architecture.md "The safety layer").
+
+Every control step the horizontal velocity demand, whatever asked for it (the leg
+follower, position hold, GUIDED velocity), is limited so that the vehicle can stop
+before it comes within `margin_m` of any obstacle it knows: the true outlines of the
+exclusion fences now, shapes added at run time (sensed obstacles) later. Per nearby
+edge (a circle: its nearest point) the speed towards the edge's closest point is
+limited to the speed from which the vehicle stops, after `reaction_s` at that speed
+and braking at `accel_mps2`, at the margin (Eq. S1, `stop_speed`). SLIDE removes only
+the excess component towards the boundary, STOP scales the whole demand. The
+measured velocity counts too: a vehicle closing faster than allowed (the loop lags
+its demand, a gust) is asked for correspondingly less, so the loop brakes harder
+(Eq. S2). Inside the margin only outward motion is let through.
+
+An edge constrains only when the vehicle's straight stopping path (along the demand or
+the measured velocity) comes within the margin (+ `gate_m`) of it, or the vehicle is
+already that close: a vehicle flying past a corner is not slowed for it (the closest-
+point rule alone would slow every flight that passes an obstacle at the planner's
+5 m; ArduCopter's does).
+
+Plain floats (250 Hz); a bounding-box prefilter keeps distant obstacles free.
+Sans-IO: obstacles in, velocities in, a velocity and events out.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+from ..common.events import SafetyLimited
+from ..common.geometry import Circle, point_in_polygon
+
+
+class Behaviour(enum.IntEnum):
+    """AVOID_BEHAVE, as ArduCopter's."""
+    SLIDE = 0
+    STOP = 1
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    enable: bool = True              # AVOID_ENABLE bit 0 (fence)
+    margin_m: float = 2.0            # AVOID_MARGIN
+    behave: Behaviour = Behaviour.SLIDE
+    accel_mps2: float = 5.0          # AVOID_ACCEL_MAX: the braking the limit plans with
+    reaction_s: float = 0.35         # the velocity loop's lag, flown at the current speed
+    gate_m: float = 1.0              # a stopping path this close to the margin engages
+    overspeed_gain: float = 1.0      # Eq. S2: demand less by this x the measured excess
+    accel_lead_s: float = 0.3        # Eq. S2: the closing speed this far ahead (tilt lag)
+    text_interval_s: float = 5.0     # STATUSTEXT at most this often
+
+
+def stop_speed(s_m: float, accel_mps2: float, reaction_s: float) -> float:
+    """Eq. S1: the speed v from which the vehicle stops within s_m, reacting for
+    reaction_s at v then braking at accel_mps2: v t_r + v^2 / (2 a) = s. 0 for s <= 0."""
+    if s_m <= 0.0:
+        return 0.0
+    a, tr = accel_mps2, reaction_s
+    return a * (math.sqrt(tr * tr + 2.0 * s_m / a) - tr)
+
+
+def stopping_distance(v_mps: float, accel_mps2: float, reaction_s: float) -> float:
+    """The inverse of Eq. S1: distance flown to a stop from v_mps."""
+    return v_mps * reaction_s + v_mps * v_mps / (2.0 * accel_mps2)
+
+
+def _seg_point_d2(px, py, ax, ay, dx, dy, L2):
+    """Squared distance from p to the segment a + t d, t in [0, 1] (L2 = |d|^2)."""
+    t = 0.0 if L2 == 0.0 else ((px - ax) * dx + (py - ay) * dy) / L2
+    t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+    ex, ey = px - ax - t * dx, py - ay - t * dy
+    return ex * ex + ey * ey
+
+
+def _seg_seg_dist(px, py, qx, qy, ax, ay, bx, by) -> float:
+    """Distance between the segments p-q and a-b (0 when they cross)."""
+    ux, uy = qx - px, qy - py
+    wx, wy = bx - ax, by - ay
+    d1 = ux * (ay - py) - uy * (ax - px)
+    d2 = ux * (by - py) - uy * (bx - px)
+    d3 = wx * (py - ay) - wy * (px - ax)
+    d4 = wx * (qy - ay) - wy * (qx - ax)
+    if d1 * d2 < 0.0 and d3 * d4 < 0.0:
+        return 0.0
+    Lu, Lw = ux * ux + uy * uy, wx * wx + wy * wy
+    return math.sqrt(min(_seg_point_d2(px, py, ax, ay, wx, wy, Lw), _seg_point_d2(qx, qy, ax, ay, wx, wy, Lw),
+                         _seg_point_d2(ax, ay, px, py, ux, uy, Lu), _seg_point_d2(bx, by, px, py, ux, uy, Lu)))
+
+
+class _Shape:
+    """An obstacle, prepared: its edges (polygon) or centre and radius (circle), and
+    its bounding box for the prefilter."""
+    __slots__ = ("edges", "verts", "circle", "bbox")
+
+    def __init__(self, shape):
+        if isinstance(shape, Circle):
+            (cx, cy), r = shape.center, shape.radius
+            self.circle = (float(cx), float(cy), float(r))
+            self.edges = ()
+            self.verts = ()
+            self.bbox = (cx - r, cy - r, cx + r, cy + r)
+        else:
+            v = [(float(x), float(y)) for x, y in shape.vertices]
+            self.circle = None
+            self.verts = tuple(v)
+            self.edges = tuple((v[i][0], v[i][1], v[(i + 1) % len(v)][0], v[(i + 1) % len(v)][1])
+                               for i in range(len(v)))
+            xs, ys = [p[0] for p in v], [p[1] for p in v]
+            self.bbox = (min(xs), min(ys), max(xs), max(ys))
+
+
+class SafetyLayer:
+    def __init__(self, cfg: SafetyConfig | None = None, obstacles=()):
+        self.cfg = cfg or SafetyConfig()
+        self._shapes: list[_Shape] = []
+        self.set_obstacles(obstacles)
+        self.acting = False          # the last step changed the demand
+        self.clearance_m = math.inf  # distance to the nearest edge considered (m)
+        self.events: list = []
+        self._next_text = -math.inf
+        self._was_acting = False
+
+    def configure(self, cfg: SafetyConfig) -> None:
+        self.cfg = cfg
+
+    def set_obstacles(self, shapes) -> None:
+        """The obstacles known (Polygon / Circle, ENU, true outlines), replacing all."""
+        self._shapes = [_Shape(s) for s in shapes]
+
+    def add_obstacle(self, shape) -> None:
+        """One more obstacle (e.g. sensed), at run time."""
+        self._shapes.append(_Shape(shape))
+
+    @property
+    def n_obstacles(self) -> int:
+        return len(self._shapes)
+
+    def limit(self, t: float, x: float, y: float, vx: float, vy: float, vdx: float, vdy: float,
+              ax: float = 0.0, ay: float = 0.0):
+        """Position (x, y), measured velocity (vx, vy), demand (vdx, vdy), the
+        acceleration the tilt gives (ax, ay), ENU -> the demand limited (vdx, vdy).
+        Sets `acting`; an event when it starts acting (at most every text_interval_s)."""
+        cfg = self.cfg
+        self.acting = False
+        self.clearance_m = math.inf
+        if not cfg.enable or not self._shapes:
+            return vdx, vdy
+        a, tr, m = cfg.accel_mps2, cfg.reaction_s, cfg.margin_m
+        vd = math.hypot(vdx, vdy)
+        vm = math.hypot(vx, vy)
+        # the stopping paths along the demand and along the measured velocity
+        Dd = stopping_distance(vd, a, tr)
+        Dm = stopping_distance(vm, a, tr)
+        pdx, pdy = (x + vdx / vd * Dd, y + vdy / vd * Dd) if vd > 1e-9 else (x, y)
+        pmx, pmy = (x + vx / vm * Dm, y + vy / vm * Dm) if vm > 1e-9 else (x, y)
+        reach = m + cfg.gate_m
+        R = reach + (Dd if Dd > Dm else Dm)        # nothing farther can constrain
+        ox, oy = vdx, vdy
+        slide = cfg.behave == Behaviour.SLIDE
+        # sliding off one edge can push into another (a concave corner): a second pass
+        for _pass in (0, 1) if slide else (0,):
+            for sh in self._shapes:
+                x0, y0, x1, y1 = sh.bbox
+                ddx = x0 - x if x < x0 else (x - x1 if x > x1 else 0.0)
+                ddy = y0 - y if y < y0 else (y - y1 if y > y1 else 0.0)
+                if ddx > R or ddy > R or ddx * ddx + ddy * ddy > R * R:
+                    continue
+                c = sh.circle
+                if c is not None:
+                    cx, cy, r = c
+                    ex, ey = x - cx, y - cy
+                    dc = math.hypot(ex, ey)
+                    if dc < 1e-9:
+                        continue
+                    d = dc - r
+                    nx, ny = ex / dc, ey / dc
+                    if d > reach:
+                        if min(math.sqrt(_seg_point_d2(cx, cy, x, y, pdx - x, pdy - y, (pdx - x) ** 2 + (pdy - y) ** 2)),
+                               math.sqrt(_seg_point_d2(cx, cy, x, y, pmx - x, pmy - y, (pmx - x) ** 2 + (pmy - y) ** 2))) - r > reach:
+                            continue
+                    vdx, vdy = self._constrain(d, nx, ny, vx, vy, ax, ay, vdx, vdy, slide)
+                    continue
+                inside = None
+                for ax, ay, bx, by in sh.edges:
+                    wx, wy = bx - ax, by - ay
+                    L2 = wx * wx + wy * wy
+                    tt = 0.0 if L2 == 0.0 else ((x - ax) * wx + (y - ay) * wy) / L2
+                    tt = 0.0 if tt < 0.0 else (1.0 if tt > 1.0 else tt)
+                    qx, qy = ax + tt * wx, ay + tt * wy
+                    ex, ey = x - qx, y - qy
+                    d = math.hypot(ex, ey)
+                    if d > R:
+                        continue
+                    if d > reach and _seg_seg_dist(x, y, pdx, pdy, ax, ay, bx, by) > reach and \
+                            _seg_seg_dist(x, y, pmx, pmy, ax, ay, bx, by) > reach:
+                        continue
+                    if d < 1e-9:
+                        continue
+                    nx, ny = ex / d, ey / d
+                    if d < m:
+                        if inside is None:
+                            inside = point_in_polygon(x, y, sh.verts)
+                        if inside:       # in the obstacle itself: out the nearest way
+                            nx, ny, d = -nx, -ny, -d
+                    vdx, vdy = self._constrain(d, nx, ny, vx, vy, ax, ay, vdx, vdy, slide)
+        ch = abs(vdx - ox) + abs(vdy - oy)
+        self.acting = ch > 1e-3
+        if self.acting and not self._was_acting and t >= self._next_text:
+            self._next_text = t + cfg.text_interval_s
+            self.events.append(SafetyLimited(slide, math.hypot(ox, oy), math.hypot(vdx, vdy),
+                                             self.clearance_m - m))
+        self._was_acting = self.acting
+        return vdx, vdy
+
+    def _constrain(self, d, nx, ny, vx, vy, ax, ay, vdx, vdy, slide):
+        """One boundary at distance d, outward normal n: the demand's speed towards it
+        limited by Eq. S1 less Eq. S2's overspeed term."""
+        cfg = self.cfg
+        if d < self.clearance_m:
+            self.clearance_m = d
+        v_allow = stop_speed(d - cfg.margin_m, cfg.accel_mps2, cfg.reaction_s)
+        # the measured closing speed, and where the tilt is taking it: a vehicle still
+        # accelerating towards the boundary keeps doing so until its tilt reverses
+        w = -(vx * nx + vy * ny)
+        a_in = -(ax * nx + ay * ny)
+        if a_in > 0.0:
+            w += a_in * cfg.accel_lead_s
+        u = -(vdx * nx + vdy * ny)       # demanded speed towards it
+        u_lim = v_allow - cfg.overspeed_gain * (w - v_allow) if w > v_allow else v_allow   # Eq. S2
+        if u <= u_lim:
+            return vdx, vdy
+        if slide:
+            k = u - u_lim                # remove the excess towards the boundary only
+            return vdx + k * nx, vdy + k * ny
+        if u_lim >= 0.0:
+            s = u_lim / u                # scale the whole demand
+            return vdx * s, vdy * s
+        return -u_lim * nx, -u_lim * ny  # closing too fast: back off along the normal
