@@ -233,8 +233,9 @@ class FlightStack:
 
     @property
     def safety_acting(self) -> bool:
-        """The safety layer limited the last step's demand."""
-        return self.safety.acting
+        """The safety layer limited the demand within the last second (held so that
+        telemetry at a few Hz sees a short intervention)."""
+        return self.t is not None and self.t - self.safety.acted_t < 1.0
 
     @property
     def avoiding(self) -> bool:

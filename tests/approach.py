@@ -31,15 +31,18 @@ class Approach:
 
 
 def fly_at(obstacle, start, v_demand, params=None, wind=(0.0, 0.0), gust_std=0.0, seed=0,
-           max_s=40.0, vehicle=None, trace=None) -> Approach:
+           max_s=40.0, vehicle=None, trace=None, goto=None) -> Approach:
     """Take off at `start` (x, y) to 10 m, then fly v_demand (vx, vy) ENU in GUIDED
-    until the vehicle has stopped (or max_s after the demand starts). trace: a list
+    until the vehicle has stopped (or max_s after the demand starts); v_demand None
+    and goto (x, y): a GUIDED go-to there instead (a leg: COURSE setpoints). trace: a list
     that gets (t, x, y, vx, vy, limited vx, limited vy, acting, distance) per step."""
     p = {"AVD_ENABLE": 0}
     p.update(params or {})
     fs = FlightStack(Params(p), obstacles=[obstacle])
     veh = vehicle or load_vehicle()
-    plant = Plant(veh, 1000.0, x=start[0], y=start[1], z=0.0, psi=math.atan2(v_demand[1], v_demand[0]))
+    d = v_demand if v_demand is not None else (goto[0] - start[0], goto[1] - start[1])
+    plant = Plant(veh, 1000.0, x=start[0], y=start[1], z=0.0, psi=math.atan2(d[1], d[0]))
+    v_slow = 0.5 * (math.hypot(*v_demand) if v_demand is not None else 5.0)
     w = Wind(wind, gust_std, 2.0, seed)
     nav = fs.nav
     margin = fs.safety.cfg.margin_m
@@ -66,7 +69,11 @@ def fly_at(obstacle, start, v_demand, params=None, wind=(0.0, 0.0), gust_std=0.0
         if t_cmd is None and sv[2] > 9.5 and k > 10:
             t_cmd = t
         if t_cmd is not None:
-            if t - t_sent >= 1.0:
+            if v_demand is None:
+                if t_sent < 0.0:
+                    t_sent = t
+                    nav.guided_position(goto[0], goto[1], 10.0)
+            elif t - t_sent >= 1.0:
                 t_sent = t
                 nav.guided_velocity(v_demand[0], v_demand[1], 0.0)
             d = obstacle.distance(sv[0], sv[1])
@@ -80,7 +87,7 @@ def fly_at(obstacle, start, v_demand, params=None, wind=(0.0, 0.0), gust_std=0.0
             if d == 0.0:
                 collided = True
                 break
-            if peak > 0.5 * math.hypot(*v_demand) and U < 0.2:
+            if peak > v_slow and U < 0.2:
                 slowed = True
             if (slowed and t - t_cmd > 2.0) or t - t_cmd > max_s:
                 break

@@ -116,10 +116,10 @@ class SafetyLayer:
         self._shapes: list[_Shape] = []
         self.set_obstacles(obstacles)
         self.acting = False          # the last step changed the demand
+        self.acted_t = -math.inf     # when it last did (telemetry holds the flag a while)
         self.clearance_m = math.inf  # distance to the nearest edge considered (m)
         self.events: list = []
         self._next_text = -math.inf
-        self._was_acting = False
 
     def configure(self, cfg: SafetyConfig) -> None:
         self.cfg = cfg
@@ -140,7 +140,7 @@ class SafetyLayer:
               ax: float = 0.0, ay: float = 0.0):
         """Position (x, y), measured velocity (vx, vy), demand (vdx, vdy), the
         acceleration the tilt gives (ax, ay), ENU -> the demand limited (vdx, vdy).
-        Sets `acting`; an event when it starts acting (at most every text_interval_s)."""
+        Sets `acting`; an event while it acts, at most every text_interval_s."""
         cfg = self.cfg
         self.acting = False
         self.clearance_m = math.inf
@@ -182,18 +182,18 @@ class SafetyLayer:
                     vdx, vdy = self._constrain(d, nx, ny, vx, vy, ax, ay, vdx, vdy, slide)
                     continue
                 inside = None
-                for ax, ay, bx, by in sh.edges:
-                    wx, wy = bx - ax, by - ay
+                for e0x, e0y, e1x, e1y in sh.edges:
+                    wx, wy = e1x - e0x, e1y - e0y
                     L2 = wx * wx + wy * wy
-                    tt = 0.0 if L2 == 0.0 else ((x - ax) * wx + (y - ay) * wy) / L2
+                    tt = 0.0 if L2 == 0.0 else ((x - e0x) * wx + (y - e0y) * wy) / L2
                     tt = 0.0 if tt < 0.0 else (1.0 if tt > 1.0 else tt)
-                    qx, qy = ax + tt * wx, ay + tt * wy
+                    qx, qy = e0x + tt * wx, e0y + tt * wy
                     ex, ey = x - qx, y - qy
                     d = math.hypot(ex, ey)
                     if d > R:
                         continue
-                    if d > reach and _seg_seg_dist(x, y, pdx, pdy, ax, ay, bx, by) > reach and \
-                            _seg_seg_dist(x, y, pmx, pmy, ax, ay, bx, by) > reach:
+                    if d > reach and _seg_seg_dist(x, y, pdx, pdy, e0x, e0y, e1x, e1y) > reach and \
+                            _seg_seg_dist(x, y, pmx, pmy, e0x, e0y, e1x, e1y) > reach:
                         continue
                     if d < 1e-9:
                         continue
@@ -206,11 +206,12 @@ class SafetyLayer:
                     vdx, vdy = self._constrain(d, nx, ny, vx, vy, ax, ay, vdx, vdy, slide)
         ch = abs(vdx - ox) + abs(vdy - oy)
         self.acting = ch > 1e-3
-        if self.acting and not self._was_acting and t >= self._next_text:
+        if self.acting:
+            self.acted_t = t
+        if self.acting and t >= self._next_text:
             self._next_text = t + cfg.text_interval_s
             self.events.append(SafetyLimited(slide, math.hypot(ox, oy), math.hypot(vdx, vdy),
                                              self.clearance_m - m))
-        self._was_acting = self.acting
         return vdx, vdy
 
     def _constrain(self, d, nx, ny, vx, vy, ax, ay, vdx, vdy, slide):

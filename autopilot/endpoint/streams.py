@@ -63,7 +63,7 @@ UNGROUPED_RATES = {
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
     M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 10.0,   # "xt_est": the EKF prediction of Eq. 5
-    M.MAVLINK_MSG_ID_NAMED_VALUE_INT: 4.0,      # "avoid": 1 while a detour is flown, 2 no path
+    M.MAVLINK_MSG_ID_NAMED_VALUE_INT: 4.0,      # "avoid": 1 while a detour is flown, 2 no path, +4 safety layer
     M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 0.0,
     M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 0.0,
     M.MAVLINK_MSG_ID_SCALED_IMU: 0.0,
@@ -73,6 +73,7 @@ DEFAULT_RATES = {**{mid: float(GROUP_DEFAULT_HZ[g]) for mid, g in GROUP_OF.items
                  **{k: v for k, v in UNGROUPED_RATES.items() if v > 0}}
 
 AVOID_STATE = {PATH: 0, DONE: 0, AVOID: 1, NO_PATH: 2}
+SAFETY_ACTING = 4        # "avoid" bit: the safety layer under the planner is limiting
 
 _LANDED = {LandedState.ON_GROUND: mav.MAV_LANDED_STATE_ON_GROUND, LandedState.TAKEOFF: mav.MAV_LANDED_STATE_TAKEOFF,
            LandedState.IN_AIR: mav.MAV_LANDED_STATE_IN_AIR, LandedState.LANDING: mav.MAV_LANDED_STATE_LANDING}
@@ -493,7 +494,9 @@ class Streams:
             sensors |= mav.MAV_SYS_STATUS_OBSTACLE_AVOIDANCE
             if not nst.no_path:
                 healthy |= mav.MAV_SYS_STATUS_OBSTACLE_AVOIDANCE
-        enabled = sensors if self.vs.flight.p["AVD_ENABLE"] else sensors & ~mav.MAV_SYS_STATUS_OBSTACLE_AVOIDANCE
+        p = self.vs.flight.p
+        enabled = sensors if p["AVD_ENABLE"] or p["AVOID_ENABLE"] & 1 else \
+            sensors & ~mav.MAV_SYS_STATUS_OBSTACLE_AVOIDANCE
         if not nst.fence_enabled:
             enabled &= ~mav.MAV_SYS_STATUS_GEOFENCE
         v, amps, _mah, rem = self._battery()
@@ -613,11 +616,14 @@ class Streams:
         return mav.MAVLink_named_value_float_message(self._ms(), b"xt_est", g.eps_hat_m)
 
     def avoid_state(self):
-        """NAMED_VALUE_INT "avoid": 0 on the leg, 1 on a detour, 2 no path."""
+        """NAMED_VALUE_INT "avoid": 0 on the leg, 1 on a detour, 2 no path; + 4 while
+        the safety layer limits the velocity (AVOID_*, within the last second)."""
         vs = self.vs
         st = AVOID_STATE.get(vs.flight.guidance.status.follow, 0) if isinstance(vs.flight.nav.target, FlyLeg) else 0
         if vs.flight.nav.no_path:
             st = 2
+        if vs.flight.safety_acting:
+            st |= SAFETY_ACTING
         return mav.MAVLink_named_value_int_message(self._ms(), b"avoid", st)
 
     def home_position(self):
