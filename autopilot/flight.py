@@ -24,7 +24,6 @@ from .control.controller import ControlConfig, Controller, FuzzyRange
 from .guidance.ekf import CrossTrackEKF
 from .guidance.follower import FollowerConfig, LegFollower
 from .guidance.laws import make_law
-from .common.frames import tilt_accel_enu
 from .common.messages import COURSE, MOTORS_RUN, VELOCITY, Setpoint
 from .guidance.stage import Guidance, GuidanceConfig
 from .navigation.dead_reckoning import DeadReckoning
@@ -197,8 +196,7 @@ class FlightStack:
             vdx, vdy = sp.speed_mps * math.cos(sp.course_rad), sp.speed_mps * math.sin(sp.course_rad)
         else:
             vdx, vdy = sp.vx_mps, sp.vy_mps
-        ax, ay = tilt_accel_enu(m.phi, m.theta, m.psi)
-        lx, ly = self.safety.limit(m.t, m.x, m.y, m.vx, m.vy, vdx, vdy, ax, ay)
+        lx, ly = self.safety.limit(m.t, m.x, m.y, m.vx, m.vy, vdx, vdy, m.phi, m.theta, m.psi)
         if not self.safety.acting:
             return sp
         out = self._sp_safe

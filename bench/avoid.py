@@ -3,7 +3,7 @@ GUIDED velocity straight at an obstacle (tests/approach.py: plant + flight stack
 memory, AVD_ENABLE 0), over seeded random approaches, and how deep the vehicle got
 into AVOID_MARGIN.
 
-    python bench/avoid.py [N] [--procs 2]        (N approaches, default 10000)
+    python bench/avoid.py [N] [--procs 2] [--seed0 S]    (N approaches, seeds S.., default 10000 from 0)
 
 Each approach: a 20 x 20 m building or a circle of radius 5-15 m at the origin; the
 vehicle takes off 40-60 m beyond its stopping distance on a random bearing and is
@@ -67,15 +67,16 @@ def run(seed: int):
 def main(argv):
     n = int(argv[0]) if argv and not argv[0].startswith("-") else 10000
     procs = int(argv[argv.index("--procs") + 1]) if "--procs" in argv else 2
+    seed0 = int(argv[argv.index("--seed0") + 1]) if "--seed0" in argv else 0
     t0 = time.perf_counter()
     with Pool(procs) as pool:
-        res = pool.map(run, range(n), chunksize=20)
+        res = pool.map(run, range(seed0, seed0 + n), chunksize=20)
     wall = time.perf_counter() - t0
     margin = Params()["AVOID_MARGIN"]
     deepest = max(res, key=lambda r: r[1])
     over = [r for r in res if r[1] > TARGET_M]
     coll = [r for r in res if r[2]]
-    print(f"safety layer alone: {n} random approaches (speed 1-20 m/s, wind 0-8 m/s + gusts 0-1 m/s, "
+    print(f"safety layer alone: {n} random approaches (seeds {seed0}..{seed0 + n - 1}, speed 1-20 m/s, wind 0-8 m/s + gusts 0-1 m/s, "
           f"slide/stop), AVOID_MARGIN {margin} m, {procs} processes, {wall:.0f} s")
     print(f"  deepest entry into AVOID_MARGIN: {deepest[1]:.3f} m (seed {deepest[0]}, {deepest[4]:.1f} m/s, "
           f"wind {deepest[5]:.1f} m/s, {'stop' if deepest[6] else 'slide'}, "

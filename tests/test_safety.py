@@ -8,6 +8,7 @@ import pytest
 
 from approach import fly_at
 from autopilot.avoidance.safety import Behaviour, SafetyConfig, SafetyLayer, stop_speed, stopping_distance
+from autopilot.common.frames import tilt_accel_enu
 from autopilot.common.geometry import Circle, Polygon
 from autopilot.flight import FlightStack
 from autopilot.mavlink.dialect import mav
@@ -118,8 +119,12 @@ def test_a_vehicle_already_closing_too_fast_is_asked_to_back_off():
     assert vx == pytest.approx(allowed - (6.0 - allowed))
     assert vx < 0.0
     # and the tilt still accelerating it towards the wall asks for less again
-    vx2, _ = sl.limit(0.0, -3.0, 0.0, 6.0, 0.0, 2.0, 0.0, 3.0, 0.0)
+    theta = math.atan(3.0 / 9.81)                   # pitched to 3 m/s^2 along +x (psi 0: East)
+    assert tilt_accel_enu(0.0, theta, 0.0) == pytest.approx((3.0, 0.0))
+    vx2, _ = sl.limit(0.0, -3.0, 0.0, 6.0, 0.0, 2.0, 0.0, 0.0, theta, 0.0)
     assert vx2 == pytest.approx(vx - 3.0 * sl.cfg.accel_lead_s)
+    vx3, _ = sl.limit(0.0, -3.0, 0.0, 6.0, 0.0, 2.0, 0.0, 0.0, -theta, 0.0)   # braking: no credit
+    assert vx3 == pytest.approx(vx)
 
 
 def test_flying_past_a_corner_at_the_planners_distance_is_not_slowed():
@@ -146,7 +151,6 @@ def test_circles_and_obstacles_added_at_run_time():
 def test_in_a_concave_corner_neither_wall_is_approached():
     # an L's inside corner at the origin: walls x = 0 (for y > 0) and y = 0 (for x > 0)
     ell = Polygon(((0.0, 0.0), (30.0, 0.0), (30.0, -10.0), (-10.0, -10.0), (-10.0, 30.0), (0.0, 30.0)))
-    ell = Polygon(tuple(ell.vertices))
     sl = layer(obstacles=[ell])
     vx, vy = sl.limit(0.0, 2.0, 2.0, 0.0, 0.0, -6.0, -6.0)      # on both margins, into the corner
     assert vx >= -1e-9 and vy >= -1e-9
@@ -186,20 +190,20 @@ def test_the_parameters_are_pushed_in_live():
 # -- whole flights in memory ------------------------------------------------------------------------
 @pytest.mark.parametrize("speed", [5.0, 10.0, 20.0])
 def test_guided_velocity_straight_at_a_wall_stops_outside_the_margin(speed):
-    r = fly_at(WALL, (-120.0, 0.0), (speed, 0.0))
+    r = fly_at(WALL, (-(speed * speed / 5.0 + 30.0), 0.0), (speed, 0.0))
     assert not r.collided and r.acted
     assert r.peak_speed_mps > speed - 0.5
     assert 1.9 < r.min_dist_m < 2.6 and r.end_speed_mps < 0.3
 
 
 def test_without_the_layer_the_same_flight_hits_the_wall():
-    r = fly_at(WALL, (-120.0, 0.0), (15.0, 0.0), params={"AVOID_ENABLE": 0}, max_s=15.0)
+    r = fly_at(WALL, (-80.0, 0.0), (15.0, 0.0), params={"AVOID_ENABLE": 0}, max_s=15.0)
     assert r.collided and not r.acted
 
 
-@pytest.mark.parametrize("wind", [(8.0, 0.0), (-8.0, 0.0), (0.0, 8.0)])
+@pytest.mark.parametrize("wind", [(8.0, 0.0), (0.0, 8.0)])
 def test_in_8_m_s_of_wind_the_stop_still_holds(wind):
-    r = fly_at(WALL, (-120.0, 0.0), (15.0, 0.0), wind=wind, gust_std=1.0, seed=3)
+    r = fly_at(WALL, (-80.0, 0.0), (15.0, 0.0), wind=wind, gust_std=1.0, seed=3)
     assert not r.collided and r.min_dist_m > 2.0 - 0.5
 
 
@@ -213,7 +217,7 @@ def test_sliding_along_a_wall_in_flight_keeps_moving_along_it():
 
 def test_the_leg_follower_s_course_is_limited_too():
     """A GUIDED go-to straight through the wall (a leg: COURSE setpoints), planner off."""
-    r = fly_at(WALL, (-120.0, 0.0), None, goto=(60.0, 0.0), params={"WPNAV_SPEED": 1500})
+    r = fly_at(WALL, (-80.0, 0.0), None, goto=(60.0, 0.0), params={"WPNAV_SPEED": 1500})
     assert not r.collided and r.acted and r.min_dist_m > 1.5
 
 

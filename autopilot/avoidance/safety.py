@@ -29,6 +29,7 @@ import math
 from dataclasses import dataclass
 
 from ..common.events import SafetyLimited
+from ..common.frames import tilt_accel_enu
 from ..common.geometry import Circle, point_in_polygon
 
 
@@ -89,8 +90,9 @@ def _seg_seg_dist(px, py, qx, qy, ax, ay, bx, by) -> float:
 
 
 class _Shape:
-    """An obstacle, prepared: its edges (polygon) or centre and radius (circle), and
-    its bounding box for the prefilter."""
+    """An obstacle, prepared: its edges (polygon: ends, outward unit normal and the
+    normal's offset) or centre and radius (circle), and its bounding box for the
+    prefilter."""
     __slots__ = ("edges", "verts", "circle", "bbox")
 
     def __init__(self, shape):
@@ -102,10 +104,20 @@ class _Shape:
             self.bbox = (cx - r, cy - r, cx + r, cy + r)
         else:
             v = [(float(x), float(y)) for x, y in shape.vertices]
+            n = len(v)
+            area2 = sum(v[i][0] * v[(i + 1) % n][1] - v[(i + 1) % n][0] * v[i][1] for i in range(n))
+            turn = 1.0 if area2 > 0.0 else -1.0      # CCW: the outside is on the right
             self.circle = None
             self.verts = tuple(v)
-            self.edges = tuple((v[i][0], v[i][1], v[(i + 1) % len(v)][0], v[(i + 1) % len(v)][1])
-                               for i in range(len(v)))
+            edges = []
+            for i in range(n):
+                (ax, ay), (bx, by) = v[i], v[(i + 1) % n]
+                L = math.hypot(bx - ax, by - ay)
+                if L == 0.0:
+                    continue
+                nx, ny = turn * (by - ay) / L, -turn * (bx - ax) / L
+                edges.append((ax, ay, bx, by, nx, ny, nx * ax + ny * ay))
+            self.edges = tuple(edges)
             xs, ys = [p[0] for p in v], [p[1] for p in v]
             self.bbox = (min(xs), min(ys), max(xs), max(ys))
 
@@ -114,6 +126,9 @@ class SafetyLayer:
     def __init__(self, cfg: SafetyConfig | None = None, obstacles=()):
         self.cfg = cfg or SafetyConfig()
         self._shapes: list[_Shape] = []
+        self._bbox = (math.inf, math.inf, -math.inf, -math.inf)   # of all the shapes
+        self._att = (0.0, 0.0, 0.0)
+        self._acc = None
         self.set_obstacles(obstacles)
         self.acting = False          # the last step changed the demand
         self.acted_t = -math.inf     # when it last did (telemetry holds the flag a while)
@@ -126,21 +141,28 @@ class SafetyLayer:
 
     def set_obstacles(self, shapes) -> None:
         """The obstacles known (Polygon / Circle, ENU, true outlines), replacing all."""
-        self._shapes = [_Shape(s) for s in shapes]
+        self._shapes = []
+        self._bbox = (math.inf, math.inf, -math.inf, -math.inf)
+        for s in shapes:
+            self.add_obstacle(s)
 
     def add_obstacle(self, shape) -> None:
         """One more obstacle (e.g. sensed), at run time."""
-        self._shapes.append(_Shape(shape))
+        sh = _Shape(shape)
+        self._shapes.append(sh)
+        b, c = self._bbox, sh.bbox
+        self._bbox = (min(b[0], c[0]), min(b[1], c[1]), max(b[2], c[2]), max(b[3], c[3]))
 
     @property
     def n_obstacles(self) -> int:
         return len(self._shapes)
 
     def limit(self, t: float, x: float, y: float, vx: float, vy: float, vdx: float, vdy: float,
-              ax: float = 0.0, ay: float = 0.0):
-        """Position (x, y), measured velocity (vx, vy), demand (vdx, vdy), the
-        acceleration the tilt gives (ax, ay), ENU -> the demand limited (vdx, vdy).
-        Sets `acting`; an event while it acts, at most every text_interval_s."""
+              phi: float = 0.0, theta: float = 0.0, psi: float = 0.0):
+        """Position (x, y), measured velocity (vx, vy), demand (vdx, vdy), ENU, and
+        the attitude (Eq. 1: its tilt's acceleration, worked out only when an edge is
+        near) -> the demand limited (vdx, vdy). Sets `acting`; an event while it acts,
+        at most every text_interval_s."""
         cfg = self.cfg
         self.acting = False
         self.clearance_m = math.inf
@@ -156,6 +178,11 @@ class SafetyLayer:
         pmx, pmy = (x + vx / vm * Dm, y + vy / vm * Dm) if vm > 1e-9 else (x, y)
         reach = m + cfg.gate_m
         R = reach + (Dd if Dd > Dm else Dm)        # nothing farther can constrain
+        x0, y0, x1, y1 = self._bbox
+        if x < x0 - R or x > x1 + R or y < y0 - R or y > y1 + R:
+            return vdx, vdy                        # far from everything: one test
+        self._att = (phi, theta, psi)
+        self._acc = None
         ox, oy = vdx, vdy
         slide = cfg.behave == Behaviour.SLIDE
         # sliding off one edge can push into another (a concave corner): a second pass
@@ -179,31 +206,42 @@ class SafetyLayer:
                         if min(math.sqrt(_seg_point_d2(cx, cy, x, y, pdx - x, pdy - y, (pdx - x) ** 2 + (pdy - y) ** 2)),
                                math.sqrt(_seg_point_d2(cx, cy, x, y, pmx - x, pmy - y, (pmx - x) ** 2 + (pmy - y) ** 2))) - r > reach:
                             continue
-                    vdx, vdy = self._constrain(d, nx, ny, vx, vy, ax, ay, vdx, vdy, slide)
+                    vdx, vdy = self._constrain(d, nx, ny, vx, vy, vdx, vdy, slide)
                     continue
-                inside = None
-                for e0x, e0y, e1x, e1y in sh.edges:
+                # inside the outline itself (a collision already): every edge, out the
+                # nearest way; outside, an edge facing away is never touched first (its
+                # ends belong to edges facing the vehicle)
+                inside = (ddx == 0.0 and ddy == 0.0) and point_in_polygon(x, y, sh.verts)
+                for e0x, e0y, e1x, e1y, enx, eny, ec in sh.edges:
+                    h = enx * x + eny * y - ec           # height over the edge's line
+                    if h < 0.0 and not inside:
+                        continue
                     wx, wy = e1x - e0x, e1y - e0y
                     L2 = wx * wx + wy * wy
-                    tt = 0.0 if L2 == 0.0 else ((x - e0x) * wx + (y - e0y) * wy) / L2
+                    tt = ((x - e0x) * wx + (y - e0y) * wy) / L2
                     tt = 0.0 if tt < 0.0 else (1.0 if tt > 1.0 else tt)
                     qx, qy = e0x + tt * wx, e0y + tt * wy
                     ex, ey = x - qx, y - qy
                     d = math.hypot(ex, ey)
                     if d > R:
                         continue
-                    if d > reach and _seg_seg_dist(x, y, pdx, pdy, e0x, e0y, e1x, e1y) > reach and \
-                            _seg_seg_dist(x, y, pmx, pmy, e0x, e0y, e1x, e1y) > reach:
-                        continue
+                    if d > reach:
+                        # the gate: both stopping paths stay farther than reach from the
+                        # edge's line (cheap: both ends are), or from the edge itself
+                        far = h > reach
+                        if (far and enx * pdx + eny * pdy - ec > reach or
+                                _seg_seg_dist(x, y, pdx, pdy, e0x, e0y, e1x, e1y) > reach) and \
+                                (far and enx * pmx + eny * pmy - ec > reach or
+                                 _seg_seg_dist(x, y, pmx, pmy, e0x, e0y, e1x, e1y) > reach):
+                            continue
                     if d < 1e-9:
                         continue
                     nx, ny = ex / d, ey / d
-                    if d < m:
-                        if inside is None:
-                            inside = point_in_polygon(x, y, sh.verts)
-                        if inside:       # in the obstacle itself: out the nearest way
-                            nx, ny, d = -nx, -ny, -d
-                    vdx, vdy = self._constrain(d, nx, ny, vx, vy, ax, ay, vdx, vdy, slide)
+                    if inside:
+                        nx, ny, d = -nx, -ny, -d
+                    vdx, vdy = self._constrain(d, nx, ny, vx, vy, vdx, vdy, slide)
+            if vdx == ox and vdy == oy:
+                break                # nothing limited: the second pass would not either
         ch = abs(vdx - ox) + abs(vdy - oy)
         self.acting = ch > 1e-3
         if self.acting:
@@ -214,7 +252,7 @@ class SafetyLayer:
                                              self.clearance_m - m))
         return vdx, vdy
 
-    def _constrain(self, d, nx, ny, vx, vy, ax, ay, vdx, vdy, slide):
+    def _constrain(self, d, nx, ny, vx, vy, vdx, vdy, slide):
         """One boundary at distance d, outward normal n: the demand's speed towards it
         limited by Eq. S1 less Eq. S2's overspeed term."""
         cfg = self.cfg
@@ -224,6 +262,9 @@ class SafetyLayer:
         # the measured closing speed, and where the tilt is taking it: a vehicle still
         # accelerating towards the boundary keeps doing so until its tilt reverses
         w = -(vx * nx + vy * ny)
+        if self._acc is None:
+            self._acc = tilt_accel_enu(*self._att)
+        ax, ay = self._acc
         a_in = -(ax * nx + ay * ny)
         if a_in > 0.0:
             w += a_in * cfg.accel_lead_s
