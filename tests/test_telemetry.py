@@ -285,7 +285,9 @@ def fetch(v, name=b"@PARAM/param.pck", burst=239):
     assert all(p["opcode"] == F.OP_ACK for p in parts) and parts[-1]["burst"] == 1
     assert [p["seq"] for p in parts] == list(range(2, 2 + len(parts)))
     data = b"".join(p["data"] for p in parts)
-    assert ftp(v, F.OP_TERMINATE, 9, 1)[0]["opcode"] == F.OP_ACK
+    # the next sequence number (a fixed one would read as a resent request once the burst
+    # reaches it, and get the burst's reply again)
+    assert ftp(v, F.OP_TERMINATE, 2 + len(parts), 1)[0]["opcode"] == F.OP_ACK
     return data, size
 
 
