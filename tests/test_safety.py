@@ -250,3 +250,15 @@ def test_over_mavlink_guided_15_m_s_at_a_fenced_obstacle_stops_outside_the_margi
     assert math.hypot(v.plant.s[3], v.plant.s[4]) < 0.3
     assert any(t.startswith("Avoid: sliding") for t in v.texts())
     assert 4 in flags
+
+
+@pytest.mark.parametrize("angle_deg", [30.0, 50.0, 65.0])
+def test_stop_on_an_oblique_approach_brakes_for_its_whole_velocity(angle_deg):
+    """STOP kills the whole velocity, so only the braking's component along the normal
+    counts towards the wall: planned with all of it, a 17 m/s approach 50 deg off the
+    normal went 1.5 m into the margin (bench/avoid.py seed 8315)."""
+    a = math.radians(angle_deg)
+    v = (17.0 * math.cos(a), 17.0 * math.sin(a))
+    r = fly_at(WALL, (-110.0, -110.0 * math.tan(a) * 0.6), v, params={"AVOID_BEHAVE": 1}, max_s=20.0)
+    assert not r.collided and r.acted
+    assert r.entry_m < 0.5, r.entry_m

@@ -33,6 +33,9 @@ from ..common.frames import tilt_accel_enu
 from ..common.geometry import Circle, point_in_polygon
 
 
+STOP_MIN_COS = 0.25     # STOP plans with at least this share of its braking towards a boundary
+
+
 class Behaviour(enum.IntEnum):
     """AVOID_BEHAVE, as ArduCopter's."""
     SLIDE = 0
@@ -258,7 +261,17 @@ class SafetyLayer:
         cfg = self.cfg
         if d < self.clearance_m:
             self.clearance_m = d
-        v_allow = stop_speed(d - cfg.margin_m, cfg.accel_mps2, cfg.reaction_s)
+        u = -(vdx * nx + vdy * ny)       # demanded speed towards it
+        a = cfg.accel_mps2
+        if not slide and u > 0.0:
+            # STOP brakes the whole velocity, along it: towards the boundary only the
+            # cosine of the approach's angle of the braking counts (an oblique approach
+            # at 17 m/s went 1.5 m into the margin planned with the whole of it)
+            vd = math.hypot(vdx, vdy)
+            vm = math.hypot(vx, vy)
+            c = min(u / vd if vd > 1e-9 else 1.0, -(vx * nx + vy * ny) / vm if vm > 1.0 else 1.0)
+            a *= c if c > STOP_MIN_COS else STOP_MIN_COS
+        v_allow = stop_speed(d - cfg.margin_m, a, cfg.reaction_s)
         # the measured closing speed, and where the tilt is taking it: a vehicle still
         # accelerating towards the boundary keeps doing so until its tilt reverses
         w = -(vx * nx + vy * ny)
@@ -268,7 +281,6 @@ class SafetyLayer:
         a_in = -(ax * nx + ay * ny)
         if a_in > 0.0:
             w += a_in * cfg.accel_lead_s
-        u = -(vdx * nx + vdy * ny)       # demanded speed towards it
         u_lim = v_allow - cfg.overspeed_gain * (w - v_allow) if w > v_allow else v_allow   # Eq. S2
         if u <= u_lim:
             return vdx, vdy
