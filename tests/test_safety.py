@@ -94,7 +94,8 @@ def test_sliding_along_a_wall_keeps_the_tangential_speed():
 def test_stop_scales_the_whole_demand_and_keeps_its_direction():
     sl = layer(Behaviour.STOP)
     vx, vy = sl.limit(0.0, -3.0, 0.0, 0.0, 0.0, 6.0, 8.0)
-    assert vx == pytest.approx(stop_speed(1.0, 5.0, 0.6))
+    # the braking along the whole demand: 6/10 of it towards the wall
+    assert vx == pytest.approx(stop_speed(1.0, 5.0 * 0.6, 0.6))
     assert vy / vx == pytest.approx(8.0 / 6.0)
 
 
