@@ -71,6 +71,12 @@ def test_requests_answered_and_unknown_ones_unsupported():
     need = (mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mav.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE |
             mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
     assert av.capabilities & need == need and av.flight_sw_version >> 24 == 4
+    # ArduCopter 4.x sets MISSION_FLOAT (clients test it before a float MISSION_ITEM upload);
+    # uqh has no flight termination, attitude target or terrain handler: those bits stay off
+    assert av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    unserved = (mav.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION | mav.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET |
+                mav.MAV_PROTOCOL_CAPABILITY_TERRAIN | mav.MAV_PROTOCOL_CAPABILITY_COMPASS_CALIBRATION)
+    assert av.capabilities & unserved == 0
     for mid in (435, 397, 395, 300, 280, 259):
         assert v.command(mav.MAV_CMD_REQUEST_MESSAGE, mid) == mav.MAV_RESULT_UNSUPPORTED
     assert v.command(31999) == mav.MAV_RESULT_UNSUPPORTED

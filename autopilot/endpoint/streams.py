@@ -24,7 +24,12 @@ from ..params import SR_DEFAULTS
 
 VERSION = (4, 6, 0)   # reported as an ArduCopter-compatible flight_sw_version (DEV)
 
+# ArduCopter 4.x's bits (GCS_MAVLINK_Copter::capabilities and the common ones) that uqh
+# really serves: MISSION_FLOAT because legacy MISSION_ITEM is accepted and answered;
+# FLIGHT_TERMINATION, SET_ATTITUDE_TARGET, TERRAIN and COMPASS_CALIBRATION are not, as uqh
+# has no handler for them
 CAPABILITIES = (mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT |
+                mav.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT |
                 mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT |
                 mav.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mav.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY |
                 mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT |
