@@ -178,6 +178,25 @@ def test_an_invalid_upload_gets_the_spec_error_and_keeps_the_old_mission():
     assert v.take("MISSION_ACK")[0].type == mav.MAV_MISSION_NO_SPACE
 
 
+def test_take_off_while_flying_fails_as_arducopter():
+    """ArduCopter's do_user_takeoff returns false when not landed: NAV_TAKEOFF answers
+    FAILED (COMMAND_LONG and COMMAND_INT alike), says nothing, and the climb is not redone."""
+    v = Vehicle()
+    v.guided_takeoff(10.0)
+    v.texts()                                         # what the take-off said
+    assert v.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 20) == mav.MAV_RESULT_FAILED
+    assert v.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 20, is_int=True, frame=6) == mav.MAV_RESULT_FAILED
+    assert v.texts() == []                            # ArduCopter sends no STATUSTEXT for it
+    v.step(250 * 5)
+    assert abs(v.pos[2] - 10.0) < 0.5 and v.flight.nav.mode.value == "GUIDED"
+    # on the ground again (landed, disarmed, re-armed) it takes off as before
+    assert v.command(mav.MAV_CMD_NAV_LAND) == mav.MAV_RESULT_ACCEPTED
+    v.run_until(lambda: not v.flight.nav.armed, 40, "landing and disarming")
+    assert v.set_mode("GUIDED") == mav.MAV_RESULT_ACCEPTED
+    assert v.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
+    assert v.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5) == mav.MAV_RESULT_ACCEPTED
+
+
 def test_arm_take_off_in_guided_and_land():
     v = Vehicle()
     assert v.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_TEMPORARILY_REJECTED  # no sensor data yet

@@ -79,6 +79,10 @@ def _set_mode(vs, m, is_int, after):
 
 def _takeoff(vs, m, is_int, after):
     nav = vs.flight.nav
+    if nav.armed and not nav.landed:
+        # ArduCopter's do_user_takeoff: no second take-off once off the ground; it sends
+        # FAILED and no STATUSTEXT, and the vehicle keeps what it was doing
+        return R.MAV_RESULT_FAILED
     alt = m.z if is_int else m.param7
     alt = nav.cfg.takeoff_alt_m if not math.isfinite(alt) or alt <= 0 else alt
     return R.MAV_RESULT_ACCEPTED if nav.takeoff(alt) else R.MAV_RESULT_DENIED
