@@ -82,6 +82,36 @@ def test_square_reports_every_item_in_order_and_mission_current_for_each():
     assert math.hypot(v.pos[0] - 0, v.pos[1] - 60) < 1.5
 
 
+def test_mission_current_state_total_and_mode_as_arducopter():
+    """GCS_MAVLINK::send_mission_current: total without home, mission_state from
+    AP_Mission's state (NO_MISSION, NOT_STARTED, ACTIVE, COMPLETE), mission_mode 1 in AUTO."""
+    v = Vehicle("paper-2", start=(-20, -20))
+    v.step(5)
+
+    def current():
+        assert v.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_MISSION_CURRENT) == mav.MAV_RESULT_ACCEPTED
+        m = v.take("MISSION_CURRENT")[-1]
+        return m.seq, m.total, m.mission_state, m.mission_mode
+
+    assert current() == (0, 0, mav.MISSION_STATE_NO_MISSION, 0)
+    items = v.mission(v.item(TAKEOFF, alt=10.0), v.item(W, 0, 0, 10.0), v.item(W, 30, 0, 10.0))
+    assert v.upload(items) == mav.MAV_MISSION_ACCEPTED
+    assert current() == (1, 3, mav.MISSION_STATE_NOT_STARTED, 0)
+    assert v.set_mode("AUTO") == mav.MAV_RESULT_ACCEPTED
+    assert v.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
+    fly_until_reached(v, 1, 30)
+    assert current()[1:] == (3, mav.MISSION_STATE_ACTIVE, 1)
+    assert v.set_mode("LOITER") == mav.MAV_RESULT_ACCEPTED          # ModeAuto::exit stops the mission
+    assert current()[1:] == (3, mav.MISSION_STATE_NOT_STARTED, 0)
+    assert v.set_mode("AUTO") == mav.MAV_RESULT_ACCEPTED
+    assert current()[1:] == (3, mav.MISSION_STATE_ACTIVE, 1)
+    fly_until_reached(v, 3, 60)
+    v.step(250)                                                     # past the end: holds in AUTO
+    assert current() == (3, 3, mav.MISSION_STATE_COMPLETE, 1)
+    assert v.set_mode("LOITER") == mav.MAV_RESULT_ACCEPTED          # complete stays complete
+    assert current() == (3, 3, mav.MISSION_STATE_COMPLETE, 0)
+
+
 def test_a_new_mission_uploaded_in_flight_and_after_the_end_starts_from_item_1():
     v = Vehicle("paper-2", start=(-20, -20))
     start_auto(v, square_mission(v, land=False))

@@ -580,9 +580,22 @@ class Streams:
                                                       _LANDED.get(st.landed_state, mav.MAV_LANDED_STATE_UNDEFINED))
 
     def mission_current(self):
-        n = len(self.vs.flight.nav.mission)
-        seq = seq_of(self.vs.flight.nav.seq.index) if n else 0
-        return mav.MAVLink_mission_current_message(_i(seq, U16), _i(n + 1 if n else 0, U16))
+        """As GCS_MAVLINK::send_mission_current: total the items without home (the last
+        one's seq), mission_state from AP_Mission's state (never PAUSED: ArduPilot has no
+        such state), mission_mode 1 in AUTO only (Copter's current_mode_requires_mission)."""
+        nav = self.vs.flight.nav
+        n = len(nav.mission)
+        seq = seq_of(nav.seq.index) if n else 0
+        if n == 0:
+            state = mav.MISSION_STATE_NO_MISSION
+        elif nav.seq.completed:
+            state = mav.MISSION_STATE_COMPLETE
+        elif nav.seq.active:
+            state = mav.MISSION_STATE_ACTIVE
+        else:                                   # uploaded, or stopped by leaving AUTO
+            state = mav.MISSION_STATE_NOT_STARTED
+        return mav.MAVLink_mission_current_message(_i(seq, U16), _i(n, U16), state,
+                                                   1 if nav.mode is Mode.AUTO else 0)
 
     def vfr_hud(self):
         vs = self.vs
