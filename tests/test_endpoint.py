@@ -154,6 +154,11 @@ def test_mission_and_fence_upload_download_clear_and_persist(tmp_path):
     got = download(v)
     assert [(it.command, it.x, it.y) for it in got[1:]] == [(it.command, it.x, it.y) for it in MISSION_ITEMS[1:]]
     assert got[0].seq == 0 and got[0].current == 1          # item 0 is home
+    # ... in frame GLOBAL (0, AMSL) even in MISSION_ITEM_INT, as ArduPilot sends it; the
+    # uploaded items keep the frames they came in
+    assert got[0].frame == mav.MAV_FRAME_GLOBAL and got[0].command == mav.MAV_CMD_NAV_WAYPOINT
+    assert abs(got[0].z - SCN.home[2]) < 0.01
+    assert [it.frame for it in got[1:]] == [it.frame for it in MISSION_ITEMS[1:]]
     assert [(it.command, it.x, it.y) for it in download(v, FENCE)] == [(it.command, it.x, it.y) for it in FENCE_ITEMS]
     assert len(v.flight.obstacles) == 3 and len(v.flight.nav.mission) == len(MISSION_ITEMS) - 1
     restarted = Vehicle(storage=tmp_path)

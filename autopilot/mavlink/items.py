@@ -420,8 +420,9 @@ def _deg7(v: float) -> int:
 
 
 def home_item(origin: GeoOrigin, lat=None, lon=None, alt=None) -> Item:
-    """Item 0 of a mission: home, marked current (as QGC, MAVProxy and MAVSDK expect)."""
-    return Item(0, FRAME_GLOBAL_INT, NAV_WAYPOINT, 0, 0, 0, 0,
+    """Item 0 of a mission: home, marked current (as QGC, MAVProxy and MAVSDK expect), in
+    frame GLOBAL (0, AMSL) even in MISSION_ITEM_INT, as ArduPilot sends it."""
+    return Item(0, FRAME_GLOBAL, NAV_WAYPOINT, 0, 0, 0, 0,
                 _deg7(origin.lat_deg if lat is None else lat),
                 _deg7(origin.lon_deg if lon is None else lon),
                 origin.alt_m if alt is None else alt, current=1)
