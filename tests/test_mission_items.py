@@ -56,7 +56,8 @@ def test_every_mavlink_mission_command_is_stored_and_only_those():
     (Item(1, 2, DO_JUMP, 1.5, 2), mav.MAV_MISSION_INVALID_PARAM1),
     (Item(1, 2, DO_JUMP, 1, -2), mav.MAV_MISSION_INVALID_PARAM2),
     (Item(1, 2, CONDITION_DELAY, -4), mav.MAV_MISSION_INVALID_PARAM1),
-    (Item(1, 2, mav.MAV_CMD_CONDITION_YAW, 400), mav.MAV_MISSION_INVALID_PARAM1),
+    (Item(1, 2, mav.MAV_CMD_CONDITION_YAW, math.inf), mav.MAV_MISSION_INVALID_PARAM1),
+    (Item(1, 2, mav.MAV_CMD_CONDITION_YAW, 640, -5), mav.MAV_MISSION_INVALID_PARAM2),   # negative rate
     (Item(1, 40, DO_CHANGE_SPEED, 1, 5), mav.MAV_MISSION_UNSUPPORTED_FRAME),  # no such frame
 ])
 def test_invalid_items_get_the_spec_error(item, err):
@@ -68,7 +69,10 @@ def test_valid_corner_cases_are_accepted():
           Item(2, 2, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH),                    # QGC's RTL: frame MISSION
           wp(3, 10, 10, frame=2), wp(4, 10, 10, frame=0),                   # MISSION, GLOBAL (AMSL)
           Item(5, 2, DO_JUMP, 1, -1), Item(6, 0, DO_CHANGE_SPEED, 1, -1),
-          Item(7, 3, NAV_WAYPOINT, z=10.0)]                                 # lat = lon = 0: "here"
+          Item(7, 3, NAV_WAYPOINT, z=10.0),                                 # lat = lon = 0: "here"
+          Item(8, 2, mav.MAV_CMD_CONDITION_YAW, 640, 30, 1, 0),             # > 360: ArduPilot wraps it
+          Item(9, 2, mav.MAV_CMD_CONDITION_YAW, -90, 0, 0, 0),
+          Item(10, 2, mav.MAV_CMD_CONDITION_YAW, 720, 0, -1, 1)]
     assert validate_mission([H] + ok) == (mav.MAV_MISSION_ACCEPTED, "")
 
 

@@ -282,6 +282,22 @@ def test_condition_delay_distance_and_yaw_gate_the_do_commands():
     assert abs(math.remainder(heading_deg(v) - 180.0, 360)) < 3.0
 
 
+def test_condition_yaw_of_640_deg_is_accepted_and_flown_as_heading_280():
+    """ArduPilot accepts a CONDITION_YAW beyond 360 deg and wraps it (set_fixed_yaw):
+    640 deg absolute is heading 280 (West-North-West)."""
+    v = Vehicle("paper-2", start=(0, 0))
+    items = v.mission(v.item(TAKEOFF, alt=10), v.item(W, 10, 0, 10),
+                      v.item(mav.MAV_CMD_CONDITION_YAW, p1=640.0, p2=60.0, frame=2),
+                      v.item(W, 10, 0, 10, p1=8.0))
+    start_auto(v, items)                               # the upload is accepted (start_auto asserts it)
+    fly_until_reached(v, 2, 30)
+    for _ in range(250 * 8):
+        v.step()
+        if 4 in reached(v):
+            break
+    assert abs(math.remainder(heading_deg(v) - 280.0, 360)) < 3.0
+
+
 def test_roi_points_the_nose_at_the_location_while_the_course_follows_the_leg():
     v = Vehicle("paper-2", start=(0, 0))
     roi = (50, -60)

@@ -255,7 +255,9 @@ def validate_mission_item(it: Item, n_items: int, home_amsl_m: float | None = No
     elif c in (CONDITION_DELAY, CONDITION_DISTANCE) and _bad(p1, lambda v: v >= 0):
         return mav.MAV_MISSION_INVALID_PARAM1, f"item {it.seq}: {'delay' if c == CONDITION_DELAY else 'distance'} {p1}"
     elif c == CONDITION_YAW:
-        if _bad(p1, lambda v: -360 <= v <= 360):
+        # any finite angle: AP_Mission stores it unchecked and ArduCopter's set_fixed_yaw
+        # wraps it (640 deg absolute is heading 280)
+        if _bad(p1, math.isfinite):
             return mav.MAV_MISSION_INVALID_PARAM1, f"item {it.seq}: yaw angle {p1}"
         if _bad(p2, lambda v: v >= 0):
             return mav.MAV_MISSION_INVALID_PARAM2, f"item {it.seq}: yaw rate {p2}"
