@@ -183,3 +183,28 @@ def test_mavsdk_mission_with_roi_points_the_nose_at_it(tmp_path):
             errs.append(abs(math.remainder(val - want, 360)))
     assert len(errs) > 10
     assert sorted(errs)[len(errs) // 2] < 10.0          # the median heading error on the leg
+
+
+def test_pymavlink_sees_arducopter_mission_details(tmp_path):
+    """Over loopback (issue 18): MISSION_FLOAT in the capabilities, a CONDITION_YAW of
+    640 deg accepted, home downloaded in frame 0, MISSION_CURRENT's state and total, and a
+    second NAV_TAKEOFF in the air FAILED."""
+    port = free_port()
+    with Sitl(tmp_path, scenario="paper-2", speed="3", gcs_ports=[port]):
+        c = connect(port)
+        assert command(c, 512, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == 0      # REQUEST_MESSAGE
+        av = recv(c, "AUTOPILOT_VERSION", 5)
+        assert av is not None and av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+        items = [item_int(0, 16, 0, 0, z=SCN.home[2], frame=5), item_int(1, 16, 20, 20, 10.0),
+                 item_int(2, mav.MAV_CMD_CONDITION_YAW, frame=2, z=0.0, p1=640.0, p2=30.0)]
+        assert upload(c, items) == mav.MAV_MISSION_ACCEPTED
+        assert recv(c, "GLOBAL_POSITION_INT", 10) is not None              # the origin is known: home too
+        c.mav.mission_request_int_send(1, 1, 0, 0)
+        home = recv(c, "MISSION_ITEM_INT", 5, lambda m: m.seq == 0)
+        assert home is not None and home.frame == mav.MAV_FRAME_GLOBAL and home.current == 1
+        assert abs(home.z - SCN.home[2]) < 0.01
+        cur = recv(c, "MISSION_CURRENT", 5)
+        assert cur is not None and (cur.total, cur.mission_state, cur.mission_mode) == \
+            (2, mav.MISSION_STATE_NOT_STARTED, 0)
+        arm_and_take_off(c, 5.0)
+        assert command(c, 22, 0, 0, 0, 0, 0, 0, 15.0) == mav.MAV_RESULT_FAILED     # NAV_TAKEOFF again
