@@ -71,6 +71,12 @@ def test_requests_answered_and_unknown_ones_unsupported():
     need = (mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mav.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE |
             mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
     assert av.capabilities & need == need and av.flight_sw_version >> 24 == 4
+    # ArduCopter 4.x sets MISSION_FLOAT (clients test it before a float MISSION_ITEM upload);
+    # uqh has no flight termination, attitude target or terrain handler: those bits stay off
+    assert av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    unserved = (mav.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION | mav.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET |
+                mav.MAV_PROTOCOL_CAPABILITY_TERRAIN | mav.MAV_PROTOCOL_CAPABILITY_COMPASS_CALIBRATION)
+    assert av.capabilities & unserved == 0
     for mid in (435, 397, 395, 300, 280, 259):
         assert v.command(mav.MAV_CMD_REQUEST_MESSAGE, mid) == mav.MAV_RESULT_UNSUPPORTED
     assert v.command(31999) == mav.MAV_RESULT_UNSUPPORTED
@@ -148,6 +154,11 @@ def test_mission_and_fence_upload_download_clear_and_persist(tmp_path):
     got = download(v)
     assert [(it.command, it.x, it.y) for it in got[1:]] == [(it.command, it.x, it.y) for it in MISSION_ITEMS[1:]]
     assert got[0].seq == 0 and got[0].current == 1          # item 0 is home
+    # ... in frame GLOBAL (0, AMSL) even in MISSION_ITEM_INT, as ArduPilot sends it; the
+    # uploaded items keep the frames they came in
+    assert got[0].frame == mav.MAV_FRAME_GLOBAL and got[0].command == mav.MAV_CMD_NAV_WAYPOINT
+    assert abs(got[0].z - SCN.home[2]) < 0.01
+    assert [it.frame for it in got[1:]] == [it.frame for it in MISSION_ITEMS[1:]]
     assert [(it.command, it.x, it.y) for it in download(v, FENCE)] == [(it.command, it.x, it.y) for it in FENCE_ITEMS]
     assert len(v.flight.obstacles) == 3 and len(v.flight.nav.mission) == len(MISSION_ITEMS) - 1
     restarted = Vehicle(storage=tmp_path)
@@ -170,6 +181,25 @@ def test_an_invalid_upload_gets_the_spec_error_and_keeps_the_old_mission():
     assert upload(v, bad) == mav.MAV_MISSION_UNSUPPORTED_FRAME
     v.send(mav.MAVLink_mission_count_message(1, 1, 5000, MISSION))
     assert v.take("MISSION_ACK")[0].type == mav.MAV_MISSION_NO_SPACE
+
+
+def test_take_off_while_flying_fails_as_arducopter():
+    """ArduCopter's do_user_takeoff returns false when not landed: NAV_TAKEOFF answers
+    FAILED (COMMAND_LONG and COMMAND_INT alike), says nothing, and the climb is not redone."""
+    v = Vehicle()
+    v.guided_takeoff(10.0)
+    v.texts()                                         # what the take-off said
+    assert v.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 20) == mav.MAV_RESULT_FAILED
+    assert v.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 20, is_int=True, frame=6) == mav.MAV_RESULT_FAILED
+    assert v.texts() == []                            # ArduCopter sends no STATUSTEXT for it
+    v.step(250 * 5)
+    assert abs(v.pos[2] - 10.0) < 0.5 and v.flight.nav.mode.value == "GUIDED"
+    # on the ground again (landed, disarmed, re-armed) it takes off as before
+    assert v.command(mav.MAV_CMD_NAV_LAND) == mav.MAV_RESULT_ACCEPTED
+    v.run_until(lambda: not v.flight.nav.armed, 40, "landing and disarming")
+    assert v.set_mode("GUIDED") == mav.MAV_RESULT_ACCEPTED
+    assert v.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
+    assert v.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5) == mav.MAV_RESULT_ACCEPTED
 
 
 def test_arm_take_off_in_guided_and_land():

@@ -255,7 +255,9 @@ def validate_mission_item(it: Item, n_items: int, home_amsl_m: float | None = No
     elif c in (CONDITION_DELAY, CONDITION_DISTANCE) and _bad(p1, lambda v: v >= 0):
         return mav.MAV_MISSION_INVALID_PARAM1, f"item {it.seq}: {'delay' if c == CONDITION_DELAY else 'distance'} {p1}"
     elif c == CONDITION_YAW:
-        if _bad(p1, lambda v: -360 <= v <= 360):
+        # any finite angle: AP_Mission stores it unchecked and ArduCopter's set_fixed_yaw
+        # wraps it (640 deg absolute is heading 280)
+        if _bad(p1, math.isfinite):
             return mav.MAV_MISSION_INVALID_PARAM1, f"item {it.seq}: yaw angle {p1}"
         if _bad(p2, lambda v: v >= 0):
             return mav.MAV_MISSION_INVALID_PARAM2, f"item {it.seq}: yaw rate {p2}"
@@ -420,8 +422,9 @@ def _deg7(v: float) -> int:
 
 
 def home_item(origin: GeoOrigin, lat=None, lon=None, alt=None) -> Item:
-    """Item 0 of a mission: home, marked current (as QGC, MAVProxy and MAVSDK expect)."""
-    return Item(0, FRAME_GLOBAL_INT, NAV_WAYPOINT, 0, 0, 0, 0,
+    """Item 0 of a mission: home, marked current (as QGC, MAVProxy and MAVSDK expect), in
+    frame GLOBAL (0, AMSL) even in MISSION_ITEM_INT, as ArduPilot sends it."""
+    return Item(0, FRAME_GLOBAL, NAV_WAYPOINT, 0, 0, 0, 0,
                 _deg7(origin.lat_deg if lat is None else lat),
                 _deg7(origin.lon_deg if lon is None else lon),
                 origin.alt_m if alt is None else alt, current=1)
