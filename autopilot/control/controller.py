@@ -46,7 +46,7 @@ class ControlConfig:
     hgt_imax_N: float = 3.0
     hgt_climb_max_mps: float = 3.5      # the height loop's own bounds (docs/paper.md §9): above
     hgt_descent_max_mps: float = 3.5    # the rates guidance asks (WPNAV_SPEED_UP/_DN, TKOFF_SPEED)
-    hgt_accel_max_mps2: float = 4.9     # and 0.5 g of vertical acceleration
+    hgt_accel_max_mps2: float = 7.4     # and 0.75 g of vertical acceleration (what the rotors have above hover)
     vel_kp: float = 1.0
     vel_ki: float = 0.3
     vel_lat_kp: float = 3.0

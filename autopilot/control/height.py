@@ -33,17 +33,21 @@ class HeightPID:
     def thrust(self, dt: float, z_d: float, vz_d: float, z: float, vz: float, theta: float, phi: float) -> float:
         """-> the collective thrust uz (N)."""
         e = z_d - z
-        self.z_int += self.ki * e * dt
-        if self.z_int > self.imax:
-            self.z_int = self.imax
-        elif self.z_int < -self.imax:
-            self.z_int = -self.imax
-        ct = math.cos(theta) * math.cos(phi)
-        ct = ct if ct > 0.5 else 0.5
         f = self.kp * e + self.kd * (vz_d - vz)          # Eq. 14's P and D terms
         fm = self.f_max
         v = vz_d + self.kpv * e
-        if v > self.v_up or v < -self.v_dn or f > fm or f < -fm:
+        bounded = v > self.v_up or v < -self.v_dn or f > fm or f < -fm
+        if not bounded:
+            # (no integration while bounded: the error a bound lets grow would wind the
+            # integrator up and overshoot once the bound lets go)
+            self.z_int += self.ki * e * dt
+            if self.z_int > self.imax:
+                self.z_int = self.imax
+            elif self.z_int < -self.imax:
+                self.z_int = -self.imax
+        ct = math.cos(theta) * math.cos(phi)
+        ct = ct if ct > 0.5 else 0.5
+        if bounded:
             v = self.v_up if v > self.v_up else (-self.v_dn if v < -self.v_dn else v)
             f = self.kd * (v - vz)
             f = fm if f > fm else (-fm if f < -fm else f)
