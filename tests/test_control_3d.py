@@ -13,7 +13,7 @@ import math
 import pytest
 
 from autopilot.common.messages import COURSE, MOTORS_RUN, Measurement, Setpoint
-from autopilot.control.controller import Controller
+from autopilot.control.controller import ControlConfig, Controller
 from autopilot.control.mixer import Mixer
 from uqh_sitl.plant import Plant
 from uqh_sitl.scenario import parse_scenario
@@ -27,11 +27,11 @@ def _meas(t, s):
     return Measurement(t, *s[0:12].tolist())
 
 
-def _fly(z0, z_step, speed, turn_rate_dps, wind, seconds=14.0, step_at=3.0):
+def _fly(z0, z_step, speed, turn_rate_dps, wind, seconds=14.0, step_at=3.0, cfg=None):
     """Cruise at z0 and `speed`, course turning at turn_rate_dps, in `wind` (ENU m/s);
     at step_at the height target jumps by z_step. -> (max tilt deg, max attitude error
     deg after the step, min z after the step, final z, max speed)."""
-    c = Controller()
+    c = Controller(cfg)
     plant = Plant(V, z=z0)
     plant.s[3] = speed          # already cruising east
     plant.s[12:16] = V.m_kg * V.g_mps2 / 4.0
@@ -69,9 +69,18 @@ def test_a_25_m_height_step_at_full_speed_keeps_the_vehicle_upright(z0, dz, turn
     assert abs(z_end - (z0 + dz)) < 3.0, z_end          # and gets there (the step alone, no ramp)
 
 
+UNBOUNDED = ControlConfig(hgt_climb_max_mps=1e9, hgt_descent_max_mps=1e9, hgt_accel_max_mps2=1e9)
+
+
+def test_the_mixer_alone_keeps_the_attitude_when_the_height_loop_asks_for_all_the_thrust():
+    # the height loop unbounded (as before issue 13): the +25 m step saturates the collective
+    tilt, err, zmin, z_end, vmax = _fly(10.0, 25.0, 15.0, 20.0, (0.0, 0.0, 0.0), cfg=UNBOUNDED)
+    assert tilt <= ANGLE_MAX_DEG + 3.0 and err < 15.0 and zmin > 7.0     # (13 deg while saturated)
+
+
 def test_the_old_thrust_first_mixer_rolls_over_on_the_same_step(monkeypatch):
-    """The test above can fail: with the collective first (tilt torques limited to what
-    it leaves) the +25 m step in a turn loses the attitude."""
+    """The tests above can fail: with the collective first (tilt torques limited to what
+    it leaves) and the height loop unbounded, the +25 m step in a turn loses the attitude."""
     def thrust_first(self, uz, u_th, u_ph, u_ps):
         umax = self.u_max
         a = min(max(uz, 0.0), 4.0 * umax) / 4.0
@@ -81,8 +90,15 @@ def test_the_old_thrust_first_mixer_rolls_over_on_the_same_step(monkeypatch):
         k = self._k
         return ((a + t) * k, (a - t) * k, (a + r) * k, (a - r) * k)
     monkeypatch.setattr(Mixer, "mix", thrust_first)
-    tilt, err, zmin, z_end, vmax = _fly(10.0, 25.0, 15.0, 20.0, (0.0, 0.0, 0.0))
+    tilt, err, zmin, z_end, vmax = _fly(10.0, 25.0, 15.0, 20.0, (0.0, 0.0, 0.0), cfg=UNBOUNDED)
     assert tilt > 45.0 or err > 20.0
+
+
+def test_the_unbounded_height_loop_dives_on_a_25_m_descent():
+    """... and the bounds matter on their own: unbounded, a -25 m step asked in a turn
+    at 15 m/s asks for a free fall and reaches the ground (the mixer cannot help)."""
+    tilt, err, zmin, z_end, vmax = _fly(30.0, -25.0, 15.0, 20.0, (0.0, 0.0, 0.0), cfg=UNBOUNDED)
+    assert zmin < 1.0
 
 
 def test_the_mixer_keeps_roll_and_pitch_when_the_collective_saturates():
