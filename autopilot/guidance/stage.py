@@ -154,7 +154,9 @@ class Guidance:
                 # the ramp's slope while it is what limits (docs/paper.md §8)
                 sp.accel_fwd_mps2 = f.accel_ff if v_lim <= speed_mps else 0.0
                 z = self.leg_z
-                if not math.isnan(z):
+                if z == self.z_d and self.vz_d == 0.0:
+                    vz_d = 0.0                  # a level leg at its height: nothing to fly (250 Hz)
+                elif not math.isnan(z):
                     # a leg that stops is done within its acceptance radius: the height
                     # arrives there
                     d_rem = f.remaining_m(m.x, m.y) - (f.radius if target.stop_at_end else 0.0)
