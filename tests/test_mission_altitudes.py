@@ -176,7 +176,9 @@ def test_touchdown_detector_needs_the_setpoint_on_the_ground_and_1_s():
 def test_a_waypoint_at_the_ground_touches_down_idles_reports_on_ground_and_disarms_after_disarm_delay():
     v = Vehicle("paper-2", params={"DISARM_DELAY": 3})
     v.step(5)
-    items = v.mission(v.item(TO, alt=6), v.item(W, 15, 20, 0.1), v.item(W, 15, 40, 10.0))
+    # a waypoint 0.1 m up with a hold: the vehicle stops there at the ground (a waypoint
+    # flown through at 0.1 m is flown, not landed on: the 3-D leg arrives at its height)
+    items = v.mission(v.item(TO, alt=6), v.item(W, 15, 20, 0.1, p1=5.0), v.item(W, 15, 40, 10.0))
     assert v.upload(items) == ACCEPTED
     assert v.set_mode("AUTO") == mav.MAV_RESULT_ACCEPTED
     assert v.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
