@@ -493,7 +493,10 @@ def _ref(port):
 def test_fly_connect_flies_a_running_vehicle_and_reports_it(tmp_path):
     port, ref_port = free_port(), free_port()
     out = tmp_path / "rep"
-    with Sitl(tmp_path / "st", scenario="paper-2", speed="max", gcs_ports=[port, ref_port]):
+    # at 5x real time: the report's trajectory is the 50 Hz telemetry, and at --speed max a
+    # slower machine's ground station drops most of it (369 of ~2400 rows here, also on the
+    # round's first commit); the flight itself is the same at any speed (lockstep)
+    with Sitl(tmp_path / "st", scenario="paper-2", speed="5", gcs_ports=[port, ref_port]):
         p = gcs("fly", "paper-2", "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "20", "--out", str(out),
                 timeout=300)
         assert p.returncode == 0, p.stderr
