@@ -63,10 +63,29 @@ def warm_up() -> None:
     run_scenario(scn)
 
 
-def _ignore_sigint() -> None:
+ONE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def one_thread_per_worker() -> None:
+    """A worker is one flight at a time on one core: numpy's BLAS must not start a thread
+    per core in every worker. With two workers on two cores, OpenBLAS's own two threads per
+    process made each flight 40 % slower and the pool 1.41 x one worker instead of 1.84 x
+    (bench/campaign_engines.py, docs/campaigns.md). Ray and Dask already set these
+    variables for their workers; a forked pool inherits a BLAS that is already loaded, so
+    the limit is set at run time (threadpoolctl)."""
+    os.environ.update(ONE_THREAD_ENV)
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:      # an older install without it: the environment still helps spawn
+        return
+    threadpool_limits(1)
+
+
+def _worker_init() -> None:
     """Ctrl-C reaches the whole process group: the parent stops the pool and keeps the
     rows; the workers must not die mid-write with a traceback each."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    one_thread_per_worker()
 
 
 def run_local(batch_list, workers: int):
@@ -74,7 +93,7 @@ def run_local(batch_list, workers: int):
     if method == "fork":
         warm_up()
     ctx = mp.get_context(method)
-    pool = ctx.Pool(workers, initializer=_ignore_sigint)
+    pool = ctx.Pool(workers, initializer=_worker_init)
     try:
         for rows in pool.imap_unordered(run_batch, batch_list, chunksize=1):
             yield rows
