@@ -274,6 +274,39 @@ def test_path_reversal_and_sharp_corners_in_a_zone_stop_there():
     assert all(zs.inside(pt, 0.3 + 1e-6) == [] for pt in arc.points(0.02))
 
 
+def test_route_around_a_circle_zone_is_one_curve_at_any_cruise_speed():
+    """A route along a circle's zone (a circumscribed 32-gon, the planner's vertices) flown
+    at a slow cruise (turn radius 3.7 m < the zone's 8.8 m): the arcs at its vertices take
+    the outline's own radius and meet end to end, so the route stays on the zone's edge
+    (no straight pieces between short sharp arcs, which the course followed 1.5-1.9 m
+    into the zone), and the follower leads no joint between them."""
+    from autopilot.common.geometry import CIRCLE_SIDES, Circle, circle_polygon
+    from autopilot.guidance.follower import _curvature_changes
+    from autopilot.guidance.path import ZONE
+    zr = 3.8 + 5.0
+    zs = SafetyZones([Circle((0.0, 0.0), 3.8)], 5.0)
+    ring = circle_polygon((0.0, 0.0), zr, CIRCLE_SIDES)
+    run = ring[2:12]                                    # 10 vertices, 101 deg of the outline
+    a, b = run[0], run[-1]
+    start = (a[0] + 30.0 * (a[0] - run[1][0]), a[1] + 30.0 * (a[1] - run[1][1]))
+    end = (b[0] + 30.0 * (b[0] - run[-2][0]), b[1] + 30.0 * (b[1] - run[-2][1]))
+    pts = [start] + run + [end]
+    kinds = [START] + [ZONE] * len(run) + [END]
+    slow = CornerConfig(a_turn_mps2=5.5, r_max_m=4.5 ** 2 / 5.5, zone_cut_m=0.5)
+    p = build_path(pts, kinds, [0] * (len(pts) - 1), len(pts) - 1, slow, zs)
+    arcs = [e for e in p.elems if isinstance(e, Arc)]
+    inner = arcs[1:-1]
+    assert len(inner) >= 6
+    assert all(e.R == pytest.approx(zr, rel=0.02) for e in inner)
+    k0, k1 = p.elems.index(inner[0]), p.elems.index(inner[-1])
+    assert all(e.length < 1e-6 for e in p.elems[k0:k1] if isinstance(e, Leg))
+    for e in inner:
+        d = [math.hypot(x, y) for x, y in e.points(0.05)]
+        assert min(d) >= zr - 0.5 and max(d) <= zr / math.cos(math.pi / CIRCLE_SIDES) + 1e-6
+    assert not any(_curvature_changes(e, f) for e, f in zip(inner, inner[1:]))
+    assert _curvature_changes(p.elems[0], arcs[0])
+
+
 def test_path_speed_limit_slope_is_the_ramps_derivative():
     # braking to the stop at the end of a straight 100 m path: the slope reported is
     # -dv/ds of the ramp sqrt(v_stop^2 + 2 a (d - lag - lead)), 0 on its flat parts

@@ -61,6 +61,20 @@ class FollowerConfig:
     ff_lag_s: float = 0.15         # VEL_FF_LAG: what is left of the speed loop's lag with it (s)
 
 
+def _curvature_changes(e, nxt) -> bool:
+    """The course must change its turn rate from e to the next piece: a line into or out
+    of an arc, or arcs of other radii or senses. Arcs that continue one curve (a zone's
+    rounded outline) need no lead: the arc's own lead already turns at the curve's rate,
+    and leading each joint as well turned inside the curve (1.5 m into a circle's zone
+    at 4.5 m/s)."""
+    a, b = type(e) is Arc, type(nxt) is Arc
+    if not (a or b):
+        return False
+    if a and b and e.sgn == nxt.sgn and abs(e.R - nxt.R) <= 0.05 * max(e.R, nxt.R):
+        return False
+    return True
+
+
 class LegFollower:
     def __init__(self, cfg: FollowerConfig, law: GuidanceLaw, ekf: CrossTrackEKF,
                  planner: DetourPlanner | None = None):
@@ -290,7 +304,7 @@ class LegFollower:
         els = path.elems
         while self.k < len(els) - 1:
             e = els[self.k]
-            lead = ant if (type(e) is Arc or type(els[self.k + 1]) is Arc) else 0.0
+            lead = ant if _curvature_changes(e, els[self.k + 1]) else 0.0
             a = e.along(x, y)
             if path.stop_after[self.k]:
                 # brake along the line first (turning at speed would loop), then turn

@@ -235,7 +235,7 @@ def build_path(pts, kinds, tags, wp_index: int, cfg: CornerConfig, zones=None, i
     corners = _merge(corners, P, cfg, zones, ignore)
 
     # radii: the limits of each corner, then the pieces between shared in proportion
-    for c in corners:
+    for k, c in enumerate(corners):
         if c.D < 1e-3:
             c.R, c.t = 0.0, 0.0
             continue
@@ -243,6 +243,8 @@ def build_path(pts, kinds, tags, wp_index: int, cfg: CornerConfig, zones=None, i
             c.R, c.t = 0.0, 0.0      # a reversal: stop there
             continue
         R = cfg.r_max_m
+        if c.kind == ZONE:
+            R = max(R, _outline_radius(corners, k))
         if c.kind == WAYPOINT:
             sec = 1.0 / math.cos(c.D / 2.0)
             R = min(R, cfg.wp_cut_m / (sec - 1.0))
@@ -314,6 +316,26 @@ def build_path(pts, kinds, tags, wp_index: int, cfg: CornerConfig, zones=None, i
         path.add(Leg(P[0], (P[0][0] + 1e-3, P[0][1])), math.inf, -1)
     path.finish(cfg.accel_mps2, cfg.a_turn_mps2 / 0.8)
     return path
+
+
+def _outline_radius(corners, k: int) -> float:
+    """A zone corner next to zone corners turning the same way is a vertex of a zone's
+    rounded outline (CORNER_STEP_RAD steps, a circle's polygon): the arc that meets its
+    neighbours' arcs half-way along the shorter piece between them, i.e. the outline's own
+    radius, so that the route is one curve the course loop follows with one lead. Slow
+    legs' smaller turn radius left straight pieces between short sharp arcs there, and the
+    course, led at every joint, drifted 1.5-1.9 m into the zone (docs/paper.md §9).
+    0 for a corner without such neighbours."""
+    c = corners[k]
+    L = math.inf
+    for j in (k - 1, k + 1):
+        if 0 <= j < len(corners):
+            n = corners[j]
+            if n.kind == ZONE and n.sgn == c.sgn and n.D >= 1e-3:
+                L = min(L, math.dist(c.X, n.X))
+    if L == math.inf or c.D < 1e-3:
+        return 0.0
+    return 0.5 * L / math.tan(c.D / 2.0)
 
 
 def _merge(corners, P, cfg, zones, ignore):
