@@ -209,6 +209,32 @@ def _stop_when_parts(p, parts, n_parts, sig):
 
 
 @pytest.mark.process
+def _blas_threads(_):
+    from threadpoolctl import threadpool_info
+    return [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+
+
+def test_local_pool_workers_run_numpy_on_one_thread():
+    """A worker flies one run at a time on one core: numpy's BLAS must not start its own
+    thread per core in each worker (on 2 cores that made every flight 40 % slower and the
+    pool 1.41x one worker's runs/h, docs/campaigns.md). The pool's workers are forked
+    from a parent whose BLAS is already loaded with more threads."""
+    import multiprocessing as mp
+    from threadpoolctl import threadpool_limits
+    from uqh_sitl.campaign.engines import _worker_init
+    import numpy  # noqa: F401  (the BLAS loaded in the parent first)
+    if not _blas_threads(0):
+        pytest.skip("numpy without a BLAS that threadpoolctl sees")
+    with threadpool_limits(4):               # the parent's BLAS with several threads
+        ctx = mp.get_context("fork")
+        with ctx.Pool(2, initializer=_worker_init) as pool:
+            seen = pool.map(_blas_threads, range(4))
+        with ctx.Pool(1) as pool:             # the same pool without the limit
+            plain = pool.map(_blas_threads, range(1))
+    assert all(t == [1] for t in seen), seen
+    assert plain[0] != [1], "the check would pass without the initializer"
+
+
 def test_a_campaign_interrupted_then_killed_resumes_with_each_run_once(tmp_path):
     n = 9
     spec = spec_file(tmp_path, f"name: kill\nscenarios: [{{generator: fields, duration: 40}}]\n"
