@@ -37,6 +37,15 @@ EXIT_BROKEN_PIPE = 141          # 128 + SIGPIPE, as a command killed by it: the 
 PARTS = (("fence", FENCE), ("mission", MISSION), ("rally", RALLY))   # upload order: obstacles first
 
 
+def avoid_label(value: int) -> str:
+    """The autopilot's NAMED_VALUE_INT "avoid" (docs/contract.md): 1 a detour flown, 2 no
+    path, + 4 while the safety layer limits the demand."""
+    words = {1: ["AVOIDING"], 2: ["NO PATH"]}.get(value & 3, [])
+    if value & 4:
+        words.append("SAFETY LIMIT")
+    return " ".join(words)
+
+
 def fail(msg: str) -> int:
     print(f"uqh-gcs: error: {msg}", file=sys.stderr)
     return EXIT_BAD
@@ -294,7 +303,7 @@ def cmd_watch(args):
             pos = f"E {lp.y:7.1f} N {lp.x:7.1f} up {-lp.z:5.1f} m  {math.hypot(lp.vx, lp.vy):4.1f} m/s" if lp else "no position"
             xt = f"xtrack {nav.xtrack_error:6.2f} m" if nav else ""
             av = g.latest.get("NAMED_VALUE_INT")
-            avoid = {1: "AVOIDING", 2: "NO PATH"}.get(av.value, "") if av is not None and av.name.rstrip("\0") == "avoid" else ""
+            avoid = avoid_label(av.value) if av is not None and av.name.rstrip("\0") == "avoid" else ""
             wp = f"wp {cur.seq}" if cur else ""
             print(f"{g.mode_name():9s} {'ARMED' if g.armed() else 'disarmed':8s} {pos}  {xt}  {wp}  {avoid}", flush=True)
     except KeyboardInterrupt:

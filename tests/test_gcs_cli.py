@@ -625,3 +625,15 @@ def test_an_upload_refused_halfway_puts_back_what_it_replaced(tmp_path):
         assert json.loads(after.read_text())["geoFence"] == json.loads(before.read_text())["geoFence"]
         assert json.loads(after.read_text())["mission"]["items"] == json.loads(before.read_text())["mission"]["items"]
         one_line_error(gcs("download", "--out", str(tmp_path / "x.kml"), "--connect", url), "unknown format .kml")
+
+
+def test_watch_names_every_avoid_state():
+    """`uqh-gcs watch` reads NAMED_VALUE_INT "avoid" as the autopilot sends it
+    (autopilot/endpoint/streams.py: 1 detour, 2 no path, + SAFETY_ACTING while the safety
+    layer limits): the safety layer's bit alone or with a detour is named too."""
+    from autopilot.endpoint.streams import SAFETY_ACTING
+    from groundstation.cli import avoid_label
+    assert avoid_label(0) == ""
+    assert avoid_label(1) == "AVOIDING" and avoid_label(2) == "NO PATH"
+    assert avoid_label(SAFETY_ACTING) == "SAFETY LIMIT"
+    assert avoid_label(1 | SAFETY_ACTING) == "AVOIDING SAFETY LIMIT"
