@@ -29,6 +29,10 @@ def _validate(mission_type: int, items, home_amsl_m=None):
 class MissionStore:
     """The `store` of MissionServer: items(mission_type) and commit(mission_type, items)."""
 
+    # the types this store keeps: an upload of another type is refused at its MISSION_COUNT
+    # (as ArduPilot), not after every item has been sent
+    mission_types = tuple(FILES)
+
     def __init__(self, vs):
         self.vs = vs
         self.items = {MISSION: [], FENCE: [], RALLY: []}

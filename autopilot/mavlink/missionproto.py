@@ -112,6 +112,8 @@ class MissionServer:
         if t in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             return self._item(m, t, mt, src, peer, now)
         if t == "MISSION_REQUEST_LIST":
+            if not self._known(mt):       # ArduPilot: no protocol for that type
+                return [(peer, ack(*src, mav.MAV_MISSION_UNSUPPORTED, mt))]
             return [(peer, mav.MAVLink_mission_count_message(*src, len(self.store.items_of(mt)), mt))]
         if t in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
             items = self.store.items_of(mt)
