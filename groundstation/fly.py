@@ -31,7 +31,7 @@ from autopilot.common.cli import Outcome
 from autopilot.common.frames import attitude_ned_to_enu
 from autopilot.mavlink.dialect import mav
 from autopilot.mavlink.items import FENCE, MISSION
-from autopilot.mavlink.modes import MODE_NAMES
+from autopilot.mavlink.modes import MODE_NAMES, MODE_NUMBERS
 from uqh_sitl.plant import Impact
 from uqh_sitl.process import parse_crash_line
 from uqh_sitl.report import path_xtrack, write_report
@@ -401,7 +401,9 @@ def _prepare(gcs: Gcs, plan: Plan, flight: Flight, procs, connected: bool) -> No
     flight.t0 = (flight.sim_t or 0.0) if connected else 0.0
     flight.track.clear()
     flight.attitude.clear()
-    flight.modes = [(0.0, m, a) for _, m, a in flight.modes[-1:]]
+    # AUTO and armed, both acknowledged: the last HEARTBEAT may predate them (the report's
+    # mode column said STABILIZE for the first second of the take-off)
+    flight.modes = [(0.0, MODE_NUMBERS["AUTO"], True)]
     flight.est.clear()
     flight.avoid.clear()
     flight.texts.clear()

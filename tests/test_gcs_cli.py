@@ -61,6 +61,9 @@ def test_fly_paper_1_at_max_speed(tmp_path):
     common = [t for t in a if t in b]
     assert len(common) > 0.95 * len(a)
     assert max(abs(float(a[t][i]) - float(b[t][i])) for t in common for i in (1, 2, 3)) < 2e-4
+    # the mode column too (it said STABILIZE for the take-off's first second; the ':avoid'
+    # flag comes with the 10 Hz telemetry, so only the mode is compared)
+    assert [a[t][12].split(":")[0] for t in common] == [b[t][12].split(":")[0] for t in common]
     # plot from the folder and from the tlog
     for src in (out, out / "flight.tlog"):
         pp = gcs("plot", str(src), "--out", str(tmp_path / ("p" + src.name)))
