@@ -34,3 +34,26 @@ def test_known_types_still_transfer():
         assert [(r.seq, r.mission_type) for r in req] == [(0, mt)]
         v.send(mav.MAVLink_mission_request_list_message(1, 1, mt))
         assert [c.mission_type for c in v.take("MISSION_COUNT")] == [mt]
+
+
+@pytest.mark.xfail(strict=True, reason="known, autopilot/navigation (h-modes): DO_CHANGE_SPEED outlives "
+                                       "its mission; ArduCopter's AUTO, GUIDED and RTL entry reset to WPNAV_SPEED")
+def test_a_new_auto_flies_at_wpnav_speed_after_a_do_change_speed():
+    # found by hand: an ArduPilot autotest mission (no DO_CHANGE_SPEED) flown at 4 m/s,
+    # the speed of the previous mission's DO_CHANGE_SPEED, not WPNAV_SPEED (10 m/s).
+    # ArduCopter's ModeAuto::init calls wp_nav->wp_and_spline_init(), which sets the
+    # WPNAV_SPEED again
+    from autopilot.common.mission import DO_CHANGE_SPEED, NAV_TAKEOFF, NAV_WAYPOINT
+    v = Vehicle()
+    v.step(50)
+    assert v.upload(v.mission(v.item(NAV_TAKEOFF, alt=10), v.item(DO_CHANGE_SPEED, p1=1, p2=4, frame=2),
+                              v.item(NAV_WAYPOINT, 0, 40, alt=10))) == mav.MAV_MISSION_ACCEPTED
+    assert v.set_mode("AUTO") == mav.MAV_RESULT_ACCEPTED
+    assert v.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
+    v.run_until(lambda: v.flight.nav.speed_mps == 4.0, 60, "the DO_CHANGE_SPEED")
+    assert v.set_mode("GUIDED") == mav.MAV_RESULT_ACCEPTED
+    assert v.upload(v.mission(v.item(NAV_TAKEOFF, alt=10),
+                              v.item(NAV_WAYPOINT, 0, -60, alt=10))) == mav.MAV_MISSION_ACCEPTED
+    assert v.set_mode("AUTO") == mav.MAV_RESULT_ACCEPTED
+    v.step(10)
+    assert v.flight.nav.speed_mps == pytest.approx(10.0)       # WPNAV_SPEED 1000 cm/s
