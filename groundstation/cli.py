@@ -29,7 +29,7 @@ from autopilot.mavlink.items import FENCE, MISSION
 from autopilot.mavlink.modes import MODE_NUMBERS
 from autopilot.mavlink.links import LinkError
 
-from .client import Gcs, GcsError, same_items
+from .client import Gcs, GcsError, avoid_state, same_items
 from .formats import RALLY, FormatError, Plan, check_home, read_plan, roundest_origin, write_plan
 
 DEFAULT_CONNECT = "udpin:127.0.0.1:14550"
@@ -294,7 +294,11 @@ def cmd_watch(args):
             pos = f"E {lp.y:7.1f} N {lp.x:7.1f} up {-lp.z:5.1f} m  {math.hypot(lp.vx, lp.vy):4.1f} m/s" if lp else "no position"
             xt = f"xtrack {nav.xtrack_error:6.2f} m" if nav else ""
             av = g.latest.get("NAMED_VALUE_INT")
-            avoid = {1: "AVOIDING", 2: "NO PATH"}.get(av.value, "") if av is not None and av.name.rstrip("\0") == "avoid" else ""
+            avoid = ""
+            if av is not None and av.name.rstrip("\0") == "avoid":
+                planner, safety = avoid_state(av.value)
+                avoid = " ".join(w for w in ({1: "AVOIDING", 2: "NO PATH"}.get(planner, ""),
+                                             "SAFETY" if safety else "") if w)
             wp = f"wp {cur.seq}" if cur else ""
             print(f"{g.mode_name():9s} {'ARMED' if g.armed() else 'disarmed':8s} {pos}  {xt}  {wp}  {avoid}", flush=True)
     except KeyboardInterrupt:

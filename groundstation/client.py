@@ -341,6 +341,15 @@ def origin_of_home(home):
     return origin_candidates(home)[0]
 
 
+AVOID_PLANNER = 3   # NAMED_VALUE_INT "avoid": bits 0-1 the planner (0 leg, 1 detour, 2 no path)
+AVOID_SAFETY = 4    # bit 2: the safety layer under the planner is limiting the velocity
+
+
+def avoid_state(value: int) -> tuple[int, bool]:
+    """NAMED_VALUE_INT "avoid" -> (planner state 0 leg | 1 detour | 2 no path, safety layer acting)."""
+    return int(value) & AVOID_PLANNER, bool(int(value) & AVOID_SAFETY)
+
+
 def same_items(a, b, tol_deg7: int = 0) -> bool:
     """Uploaded vs downloaded items equal (ignoring item 0 = home and the current flag)."""
     if len(a) != len(b):

@@ -37,7 +37,7 @@ from uqh_sitl.process import parse_crash_line
 from uqh_sitl.report import path_xtrack, write_report
 from uqh_sitl.run import LAW_NAMES, RunResult
 
-from .client import Gcs, GcsError, same_items
+from .client import Gcs, GcsError, avoid_state, same_items
 from .statustext import StatusTextJoiner
 from .formats import Plan, check_home
 
@@ -479,7 +479,7 @@ def _follow(gcs: Gcs, plan: Plan, flight: Flight, procs, connected: bool) -> tup
             if connected and flight.crash_text_t is not None:
                 flight.crash = flight.crash_from_telemetry()
                 return Outcome.CRASH, "the vehicle reported a crash (Crash: Disarming)"
-            if flight.avoid and flight.avoid[-1][1] == 2:     # the vehicle found no path (it holds)
+            if flight.avoid and avoid_state(flight.avoid[-1][1])[0] == 2:   # no path (it holds)
                 return Outcome.NO_PATH, "the vehicle found no path around the obstacles"
             if flight.track:
                 _, x, y = flight.track[-1][:3]
@@ -584,7 +584,7 @@ def _result(plan: Plan, flight: Flight, outcome: str, truth: Path | None, wall: 
         while ei + 1 < len(est) and est[ei + 1][0] <= t:
             ei += 1
         while ai < len(avoid) and avoid[ai][0] <= t:
-            detour = avoid[ai][1] == 1
+            detour = avoid_state(avoid[ai][1])[0] == 1      # also while the safety layer acts (+4)
             ai += 1
         e_est = est[ei][1] if est and est[ei][0] <= t else float(xt[i])
         res.rows.append((t, v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], float(xt[i]), e_est,

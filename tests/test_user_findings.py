@@ -57,3 +57,24 @@ def test_a_new_auto_flies_at_wpnav_speed_after_a_do_change_speed():
     assert v.set_mode("AUTO") == mav.MAV_RESULT_ACCEPTED
     v.step(10)
     assert v.flight.nav.speed_mps == pytest.approx(10.0)       # WPNAV_SPEED 1000 cm/s
+
+
+@pytest.mark.parametrize("no_path,safety,expected", [(False, False, (0, False)), (True, False, (2, False)),
+                                                     (True, True, (2, True)), (False, True, (0, True))])
+def test_the_ground_station_reads_the_avoid_value_the_vehicle_sends(no_path, safety, expected):
+    # found reading uqh-gcs: `fly` took only avoid == 1 as a detour and == 2 as no path, and
+    # `watch` likewise, so with the safety layer's bit (+4) a no-path (6) went unseen
+    from groundstation.client import avoid_state
+    v = Vehicle()
+    v.step(10)
+    v.flight.nav.no_path = no_path
+    if safety:
+        v.flight.safety.acted_t = v.flight.t
+    msg = v.server.streams.avoid_state()
+    assert msg.value == (2 if no_path else 0) + (4 if safety else 0)
+    assert avoid_state(msg.value) == expected
+
+
+def test_a_detour_with_the_safety_layer_acting_is_a_detour():
+    from groundstation.client import avoid_state
+    assert avoid_state(5) == (1, True) and avoid_state(1) == (1, False) and avoid_state(6) == (2, True)
