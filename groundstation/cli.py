@@ -29,7 +29,7 @@ from autopilot.mavlink.items import FENCE, MISSION
 from autopilot.mavlink.modes import MODE_NUMBERS
 from autopilot.mavlink.links import LinkError
 
-from .client import Gcs, GcsError, same_items
+from .client import Gcs, GcsError, avoid_state, same_items
 from .formats import RALLY, FormatError, Plan, check_home, read_plan, roundest_origin, write_plan
 
 DEFAULT_CONNECT = "udpin:127.0.0.1:14550"
@@ -40,8 +40,9 @@ PARTS = (("fence", FENCE), ("mission", MISSION), ("rally", RALLY))   # upload or
 def avoid_label(value: int) -> str:
     """The autopilot's NAMED_VALUE_INT "avoid" (docs/contract.md): 1 a detour flown, 2 no
     path, + 4 while the safety layer limits the demand."""
-    words = {1: ["AVOIDING"], 2: ["NO PATH"]}.get(value & 3, [])
-    if value & 4:
+    planner, safety = avoid_state(value)
+    words = {1: ["AVOIDING"], 2: ["NO PATH"]}.get(planner, [])
+    if safety:
         words.append("SAFETY LIMIT")
     return " ".join(words)
 
