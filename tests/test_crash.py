@@ -162,7 +162,7 @@ def _stream(fs, nav, seconds, phi_deg=40.0, v=(0.0, 0.0, 0.0), a=(0.0, 0.0, 0.0)
         t = t0 + k / hz
         nav.m = Measurement(t, 0.0, 0.0, 0.2, v[0] + a[0] * t, v[1] + a[1] * t, v[2] + a[2] * t,
                             math.radians(phi_deg), 0.0, 0.3)
-        for act in fs.check(nav, t):
+        for act in fs.check(t, nav.m, nav.armed, nav.landed, nav.mode, nav.target, nav.home, nav.battery, nav.ctrl):
             acts.append((t, act))
     return acts
 

@@ -201,7 +201,7 @@ def test_battery_failsafe_with_a_state_held_for_100_ms_acts_as_with_a_new_state_
         nf.battery = BatteryState(state.t, state.voltage_v, state.current_a, state.consumed_mah,
                                   state.remaining_pct)
         for fs, nav, log in ((held, nh, log_h), (fresh, nf, log_f)):
-            for act in fs.check(nav, t):
+            for act in fs.check(t, nav.m, nav.armed, nav.landed, nav.mode, None, (0.0, 0.0, 0.0), nav.battery):
                 log.append((k, act.kind, act.action, tuple(e.message for e in act.events)))
     assert log_h == log_f
     assert len(log_h) >= 4

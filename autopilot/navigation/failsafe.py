@@ -112,10 +112,10 @@ class FailsafeAction:
     events: tuple = ()   # FailsafeTriggered / FailsafeCleared to emit before the action
 
 
-def should_disarm(nav) -> bool:
+def should_disarm(armed: bool, landed: bool) -> bool:
     """Copter::should_disarm_on_failsafe: on the ground (uqh's AUTO starts its mission on
     arming, so 'the mission has not started' is the same as landed)."""
-    return nav.armed and nav.landed
+    return armed and landed
 
 
 class Failsafes:
@@ -144,24 +144,26 @@ class Failsafes:
     def gcs_heartbeat(self, t_s: float) -> None:
         self.gcs_last_t = t_s
 
-    def check(self, nav, t_s: float):
-        """-> the FailsafeActions due now (every step: the quiet case costs little)."""
+    def check(self, t_s: float, m, armed: bool, landed: bool, mode: Mode, target, home, battery=None,
+              ctrl=None):
+        """-> the FailsafeActions due now (every step: the quiet case costs little), from
+        what the navigator passes: the measurement m, its arming and landed state, the
+        mode, the current target, home (ENU), the BatteryState (None: not measured) and
+        the control's status of the previous step (None: no crash check)."""
         out = ()
-        m = nav.m
         if not m.pos_valid or self.ekf_active or not self._pos_ever_ok or self._pos_lost_t is not None:
-            out = self._add(out, self._ekf(nav, t_s))
-        b = nav.battery
-        if b is not None and nav.armed:
+            out = self._add(out, self._ekf(m, t_s, armed, mode))
+        if battery is not None and armed:
             qb, qc, ql = self._batt_quiet
-            if not (b is qb and self.cfg is qc and self.batt_level == ql):
-                out = self._add(out, self._battery(nav, t_s))
+            if not (battery is qb and self.cfg is qc and self.batt_level == ql):
+                out = self._add(out, self._battery(battery, t_s, armed, landed, mode))
         if self.cfg.gcs_enable and self.gcs_last_t is not None:
-            out = self._add(out, self._gcs(nav, t_s))
+            out = self._add(out, self._gcs(t_s, armed, landed, mode))
         f = self.fence
         if f.enabled or f.breaches:
-            out = self._add(out, f.check(nav))
-        if nav.armed:
-            out = self._add(out, self.crash.check(nav, t_s, self.cfg.crash_check))
+            out = self._add(out, f.check(m, armed, landed, target, home))
+        if armed:
+            out = self._add(out, self.crash.check(m, t_s, self.cfg.crash_check, ctrl, landed, mode))
         elif self.crash.filtering:
             self.crash.reset()
         return out
@@ -171,7 +173,7 @@ class Failsafes:
         return out if act is None else out + (act,)
 
     # -- GCS --------------------------------------------------------------------------
-    def _gcs(self, nav, t):
+    def _gcs(self, t, armed, landed, mode):
         c = self.cfg
         if c.gcs_enable == 0 or self.gcs_last_t is None:
             return None
@@ -185,17 +187,17 @@ class Failsafes:
             return None
         self.gcs_active = True
         action = GCS_ACTIONS.get(c.gcs_enable, ACT_RTL)
-        rule = MODES[nav.mode]
+        rule = MODES[mode]
         disarm = False
-        if not nav.armed:
+        if not armed:
             action, msg = ACT_NONE, "GCS Failsafe"
-        elif should_disarm(nav):
+        elif should_disarm(armed, landed):
             action, disarm, msg = ACT_NONE, True, "GCS Failsafe - Disarming"
         elif rule.landing and self.batt_level and self._battery_action() in (ACT_LAND, ACT_TERMINATE):
             action, msg = ACT_LAND, "GCS + Battery Failsafe - Continuing Landing"
         elif rule.landing and c.options & OPT_CONTINUE_IF_LANDING:
             action, msg = ACT_LAND, "GCS Failsafe - Continuing Landing"
-        elif nav.mode is Mode.AUTO and c.options & OPT_GCS_CONTINUE_IF_AUTO:
+        elif mode is Mode.AUTO and c.options & OPT_GCS_CONTINUE_IF_AUTO:
             action, msg = ACT_NONE, "GCS Failsafe - Continuing Auto Mode"
         elif c.options & OPT_GCS_CONTINUE_IF_PILOT and not rule.autopilot:
             action, msg = ACT_NONE, "GCS Failsafe - Continuing Pilot Control"
@@ -228,9 +230,8 @@ class Failsafes:
             return 1
         return 0
 
-    def _battery(self, nav, t):
-        b = nav.battery
-        if b is None or not nav.armed:
+    def _battery(self, b, t, armed, landed, mode):
+        if b is None or not armed:
             return None
         c = self.cfg
         level = self.battery_level(b, t)
@@ -246,10 +247,10 @@ class Failsafes:
         events = [FailsafeTriggered("battery", f"Battery 1 is {kind} {b.voltage_v:.2f}V used "
                                                f"{b.consumed_mah:.0f} mAh")]
         disarm = False
-        if should_disarm(nav):
+        if should_disarm(armed, landed):
             action, disarm = ACT_NONE, True
             events.append(FailsafeTriggered("battery", "Battery Failsafe - Disarming"))
-        elif MODES[nav.mode].landing and self.cfg.options & OPT_CONTINUE_IF_LANDING and action != ACT_NONE:
+        elif MODES[mode].landing and self.cfg.options & OPT_CONTINUE_IF_LANDING and action != ACT_NONE:
             action = ACT_LAND
             events.append(FailsafeTriggered("battery", "Battery Failsafe - Continuing Landing"))
         else:
@@ -257,9 +258,8 @@ class Failsafes:
         return FailsafeAction("battery", action, disarm, tuple(events))
 
     # -- EKF / position ------------------------------------------------------------------
-    def _ekf(self, nav, t):
+    def _ekf(self, m, t, armed, mode):
         c = self.cfg
-        m = nav.m
         if c.ekf_thresh <= 0:
             self._pos_lost_t = None
             if self.ekf_active:
@@ -283,9 +283,9 @@ class Failsafes:
             return None
         self.ekf_active = True
         events = (FailsafeTriggered("ekf", "EKF variance", Severity.CRITICAL),)
-        if not nav.armed or nav.mode is Mode.LAND:
+        if not armed or mode is Mode.LAND:
             return FailsafeAction("ekf", ACT_NONE, events=events)
-        if not MODES[nav.mode].requires_position and c.ekf_action != EKF_LAND_EVEN_STABILIZE:
+        if not MODES[mode].requires_position and c.ekf_action != EKF_LAND_EVEN_STABILIZE:
             return FailsafeAction("ekf", ACT_NONE, events=events)
         if c.ekf_action == EKF_REPORT:
             return FailsafeAction("ekf", ACT_NONE, events=events)
@@ -311,7 +311,7 @@ class CrashCheck:
     allows the check, it leans over 15 deg, is over 30 deg off its attitude target,
     moves slower than 10 m/s and accelerates less than 3 m/s^2 (1 Hz low-pass), all of it
     for 2 s: then it disarms ("Crash: Disarming"). The attitude target is the control's
-    status (nav.ctrl: common.messages.ControlStatus) of the previous step."""
+    status (common.messages.ControlStatus) of the previous step."""
 
     def __init__(self):
         self.since = None          # sim time the conditions began to hold
@@ -332,8 +332,8 @@ class CrashCheck:
         return math.sqrt((m.vx - self._fx) ** 2 + (m.vy - self._fy) ** 2 + (m.vz - self._fz) ** 2) / \
             CRASH_CHECK_ACCEL_TAU_S
 
-    def check(self, nav, t: float, enabled: bool) -> FailsafeAction | None:
-        m = nav.m
+    def check(self, m, t: float, enabled: bool, c, landed: bool, mode: Mode) -> FailsafeAction | None:
+        """m: the measurement; c: the control's status of the previous step (None: no check)."""
         # the velocity's 1 Hz low-pass, every step (plain floats: this runs at 250 Hz)
         if not self.filtering or t <= self._t:
             if not self.filtering:
@@ -349,10 +349,9 @@ class CrashCheck:
             self._fy += k * (m.vy - self._fy)
             self._fz += k * (m.vz - self._fz)
             self._t = t
-        c = getattr(nav, "ctrl", None)    # (a navigator without a control status: no check)
         # the error is at most |d phi| + |d theta| (rotations compose): most steps stop here
         if c is None or abs(c.phi_d - m.phi) + abs(c.theta_d - m.theta) <= _DEV_RAD or not enabled or \
-                nav.landed or not MODES[nav.mode].crash_check or \
+                landed or not MODES[mode].crash_check or \
                 math.cos(m.phi) * math.cos(m.theta) >= _COS_LEAN or \
                 m.vx * m.vx + m.vy * m.vy + m.vz * m.vz >= CRASH_CHECK_SPEED_MAX_MPS ** 2:
             self.since = None
@@ -452,13 +451,11 @@ class FenceMonitor:
         return True
 
     # -- the check ------------------------------------------------------------------------
-    def _predicted(self, nav) -> int:
+    def _predicted(self, m, tgt, home) -> int:
         """Fences the vehicle is being sent through: its target lies outside and its
         stopping point is already outside."""
-        m = nav.m
         en = self.enabled_fences()
-        tgt = nav.target
-        hx, hy, hz = nav.home
+        hx, hy, hz = home
         if isinstance(tgt, FlyLeg):
             dest = (tgt.x1_m, tgt.y1_m, tgt.z_m)
         elif isinstance(tgt, (HoldAt, TakeOff)):
@@ -475,7 +472,7 @@ class FenceMonitor:
         pz = m.z + vz * vz / (2.0 * c.climb_decel_mps2) + vz * c.response_s - hz
         out = 0
         if dest is None:       # a velocity target: where it would stop
-            return self.breached_at(px, py, pz, nav.home) & en
+            return self.breached_at(px, py, pz, home) & en
         dx, dy, dz = dest
         if en & FENCE_ALT_MAX and not math.isnan(dz) and dz - hz > c.alt_max_m and pz >= c.alt_max_m:
             out |= FENCE_ALT_MAX
@@ -486,18 +483,17 @@ class FenceMonitor:
             out |= FENCE_POLYGON
         return out
 
-    def check(self, nav) -> FailsafeAction | None:
-        m = nav.m
+    def check(self, m, armed: bool, landed: bool, target, home) -> FailsafeAction | None:
         if m is None or not m.pos_valid:
             return None                      # no position: the fence cannot be checked
         en = self.enabled_fences()
         if not en:
             self.breaches = 0
             return None
-        hx, hy, hz = nav.home
-        now = self.breached_at(m.x, m.y, m.z - hz, nav.home)
-        if nav.armed and not nav.landed:
-            now |= self._predicted(nav)
+        hx, hy, hz = home
+        now = self.breached_at(m.x, m.y, m.z - hz, home)
+        if armed and not landed:
+            now |= self._predicted(m, target, home)
         # how far outside, for the give-up rule
         d = 0.0
         if now & FENCE_ALT_MAX:
@@ -513,14 +509,14 @@ class FenceMonitor:
         if cleared:
             return FailsafeAction("fence", ACT_NONE, events=(
                 FailsafeCleared("fence", "Fence breach cleared", Severity.NOTICE),)) \
-                if not nav.landed else None
-        if not new or not nav.armed:
+                if not landed else None
+        if not new or not armed:
             return None
-        events = () if nav.landed else (FailsafeTriggered("fence", f"{self.names(new)} breached", Severity.NOTICE),)
+        events = () if landed else (FailsafeTriggered("fence", f"{self.names(new)} breached", Severity.NOTICE),)
         act = FENCE_ACTIONS.get(self.cfg.action, ACT_RTL)
         if act == ACT_NONE:
             return FailsafeAction("fence", ACT_NONE, events=events)
-        if nav.landed:
+        if landed:
             return FailsafeAction("fence", ACT_NONE, True, events)
         if d > FENCE_GIVE_UP_M:
             act = ACT_LAND

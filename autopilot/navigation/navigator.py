@@ -193,7 +193,7 @@ class Navigator:
                 self._hold_after(tgt)
         if self.landed or self._idle_since is not None:   # (otherwise it has nothing to do)
             self._auto_disarm()
-        acts = self.failsafes.check(self, self.t)
+        acts = self._check_failsafes()
         if acts:
             self._failsafe_actions(acts)
         if not self.armed:
@@ -246,8 +246,13 @@ class Navigator:
             self.disarm(force=True)
 
     # -- failsafes -----------------------------------------------------------------------------
+    def _check_failsafes(self):
+        m = self.m
+        return self.failsafes.check(self.t, m, self.armed, self.landed, self.mode, self.target, self.home,
+                                    self.battery, self.ctrl)
+
     def _failsafes(self) -> None:
-        self._failsafe_actions(self.failsafes.check(self, self.t))
+        self._failsafe_actions(self._check_failsafes())
 
     def _failsafe_actions(self, acts) -> None:
         for act in acts:
