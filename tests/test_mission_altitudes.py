@@ -117,7 +117,7 @@ def test_a_waypoint_at_0_keeps_the_previous_destinations_altitude_and_0_0_keeps_
              MissionItem(NAV_SPLINE_WAYPOINT, 0.0, 40.0), MissionItem(NAV_WAYPOINT, alt=25.0),
              MissionItem(NAV_WAYPOINT)]
     nav.seq.set_items(items)
-    nav.seq.start(nav, 0)
+    nav.seq.start(nav.ctx, 0)
     assert isinstance(nav.target, FlyLeg) and nav.target.z_m == 18.0
     complete_leg(nav, 1.0)
     assert (nav.target.x1_m, nav.target.y1_m, nav.target.z_m) == (40.0, 40.0, 18.0)    # not 0, not 12
@@ -134,17 +134,17 @@ def test_a_waypoint_at_0_keeps_the_previous_destinations_altitude_and_0_0_keeps_
 def test_the_first_waypoint_after_a_restart_and_loiters_keep_the_current_altitude():
     nav = flying_nav(z=14.0)
     nav.seq.set_items([MissionItem(NAV_WAYPOINT, 40.0, 0.0)])
-    nav.seq.start(nav, 0)
+    nav.seq.start(nav.ctx, 0)
     assert nav.target.z_m == 14.0                                  # no destination before: here
     for cmd in (NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_LOITER_TURNS):
         nav = flying_nav(z=9.0)
         nav.seq.set_items([MissionItem(NAV_WAYPOINT, 40.0, 0.0, 20.0), MissionItem(cmd, 60.0, 0.0, param1=1.0)])
-        nav.seq.start(nav, 0)
+        nav.seq.start(nav.ctx, 0)
         complete_leg(nav, 1.0, z=19.5)           # the waypoint (20 m) passed at 19.5 m
         assert nav.seq.index == 1 and nav.cruise_alt_m == 19.5, cmd     # a loiter: the current altitude
     nav = flying_nav(z=9.0)
     nav.seq.set_items([MissionItem(NAV_WAYPOINT, 40.0, 0.0, 20.0), MissionItem(NAV_WAYPOINT, 60.0, 0.0)])
-    nav.seq.start(nav, 0)
+    nav.seq.start(nav.ctx, 0)
     complete_leg(nav, 1.0, z=19.5)
     assert nav.seq.index == 1 and nav.target.z_m == 20.0           # a waypoint: the destination's
 
@@ -152,7 +152,7 @@ def test_the_first_waypoint_after_a_restart_and_loiters_keep_the_current_altitud
 def test_a_target_below_home_known_only_at_run_time_keeps_the_altitude_with_a_statustext():
     nav = flying_nav(z=11.0)
     nav.seq.set_items([MissionItem(NAV_WAYPOINT, 40.0, 0.0, -190.0)])
-    nav.seq.start(nav, 0)
+    nav.seq.start(nav.ctx, 0)
     assert nav.target.z_m == 11.0
     assert any("below home: altitude kept" in getattr(e, "text", "") for e in nav.events)
 

@@ -657,7 +657,7 @@ def test_every_frame_and_type_mask_asks_the_navigator_the_right_target(frame, ma
     else:
         local_target(v, frame, mask, **fields)
     tgt = v.flight.nav.target
-    b = v.flight.nav._brake
+    b = v.flight.nav.ctx.brake
     if b is not None:                                     # braking first: the leg it will fly
         tgt = FlyLeg(0, 0, b[1][0], b[1][1], b[1][2])
     kind, a, b2, c = want

@@ -193,13 +193,13 @@ class Failsafes:
             action, msg = ACT_NONE, "GCS Failsafe"
         elif should_disarm(armed, landed):
             action, disarm, msg = ACT_NONE, True, "GCS Failsafe - Disarming"
-        elif rule.landing and self.batt_level and self._battery_action() in (ACT_LAND, ACT_TERMINATE):
+        elif rule.is_landing and self.batt_level and self._battery_action() in (ACT_LAND, ACT_TERMINATE):
             action, msg = ACT_LAND, "GCS + Battery Failsafe - Continuing Landing"
-        elif rule.landing and c.options & OPT_CONTINUE_IF_LANDING:
+        elif rule.is_landing and c.options & OPT_CONTINUE_IF_LANDING:
             action, msg = ACT_LAND, "GCS Failsafe - Continuing Landing"
         elif mode is Mode.AUTO and c.options & OPT_GCS_CONTINUE_IF_AUTO:
             action, msg = ACT_NONE, "GCS Failsafe - Continuing Auto Mode"
-        elif c.options & OPT_GCS_CONTINUE_IF_PILOT and not rule.autopilot:
+        elif c.options & OPT_GCS_CONTINUE_IF_PILOT and not rule.is_autopilot:
             action, msg = ACT_NONE, "GCS Failsafe - Continuing Pilot Control"
         else:
             msg = "GCS Failsafe"
@@ -250,7 +250,7 @@ class Failsafes:
         if should_disarm(armed, landed):
             action, disarm = ACT_NONE, True
             events.append(FailsafeTriggered("battery", "Battery Failsafe - Disarming"))
-        elif MODES[mode].landing and self.cfg.options & OPT_CONTINUE_IF_LANDING and action != ACT_NONE:
+        elif MODES[mode].is_landing and self.cfg.options & OPT_CONTINUE_IF_LANDING and action != ACT_NONE:
             action = ACT_LAND
             events.append(FailsafeTriggered("battery", "Battery Failsafe - Continuing Landing"))
         else:
@@ -351,7 +351,7 @@ class CrashCheck:
             self._t = t
         # the error is at most |d phi| + |d theta| (rotations compose): most steps stop here
         if c is None or abs(c.phi_d - m.phi) + abs(c.theta_d - m.theta) <= _DEV_RAD or not enabled or \
-                landed or not MODES[mode].crash_check or \
+                landed or not MODES[mode].crash_check_enabled or \
                 math.cos(m.phi) * math.cos(m.theta) >= _COS_LEAN or \
                 m.vx * m.vx + m.vy * m.vy + m.vz * m.vz >= CRASH_CHECK_SPEED_MAX_MPS ** 2:
             self.since = None
@@ -402,6 +402,9 @@ class FenceMonitor:
 
     def enabled_fences(self) -> int:
         return self.present() if self.enabled else 0
+
+    def alt_max_enabled(self) -> bool:
+        return bool(self.enabled_fences() & FENCE_ALT_MAX)
 
     @staticmethod
     def names(mask: int) -> str:
