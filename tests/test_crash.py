@@ -15,7 +15,8 @@ from autopilot.common.cli import Outcome
 from autopilot.common.events import ArmedChanged, FailsafeTriggered, Severity
 from autopilot.common.messages import ControlStatus, Measurement
 from autopilot.common.modes import Mode
-from autopilot.navigation.failsafe import CRASH_CHECK_TRIGGER_S, FailsafeConfig, Failsafes, thrust_axis_error_cos
+from autopilot.navigation.failsafe import (CRASH_CHECK_TRIGGER_S, FailsafeConfig, FailsafeKind, Failsafes,
+                                          thrust_axis_error_cos)
 from autopilot.navigation.navigator import Navigator
 from uqh_sitl import plant as plant_mod
 from uqh_sitl.plant import CRASH_TILT_DEG, CRASH_VH_MPS, CRASH_VZ_MPS, NHIT, NX, Impact, Plant, is_crash
@@ -180,7 +181,7 @@ def test_tilted_40_deg_for_2_1_s_disarms_with_crash_disarming():
     acts = _stream(fs, nav, 2.1)
     assert len(acts) == 1
     t, act = acts[0]
-    assert act.kind == "crash" and act.disarm
+    assert act.kind is FailsafeKind.CRASH and act.disarm
     assert t == pytest.approx(CRASH_CHECK_TRIGGER_S, abs=0.005)
     (ev,) = act.events
     assert isinstance(ev, FailsafeTriggered) and ev.severity == Severity.EMERGENCY

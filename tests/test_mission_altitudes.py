@@ -141,7 +141,7 @@ def test_the_first_waypoint_after_a_restart_and_loiters_keep_the_current_altitud
         nav.seq.set_items([MissionItem(NAV_WAYPOINT, 40.0, 0.0, 20.0), MissionItem(cmd, 60.0, 0.0, param1=1.0)])
         nav.seq.start(nav.ctx, 0)
         complete_leg(nav, 1.0, z=19.5)           # the waypoint (20 m) passed at 19.5 m
-        assert nav.seq.index == 1 and nav.cruise_alt_m == 19.5, cmd     # a loiter: the current altitude
+        assert nav.seq.index == 1 and nav.ctx.cruise_alt_m == 19.5, cmd     # a loiter: the current altitude
     nav = flying_nav(z=9.0)
     nav.seq.set_items([MissionItem(NAV_WAYPOINT, 40.0, 0.0, 20.0), MissionItem(NAV_WAYPOINT, 60.0, 0.0)])
     nav.seq.start(nav.ctx, 0)

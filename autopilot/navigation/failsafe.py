@@ -27,10 +27,11 @@ land, 5 terminate (disarm), 6 AUTO at DO_LAND_START or RTL, 7 brake or land.
 """
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass
 
-from ..common.events import FailsafeCleared, FailsafeTriggered, Severity
+from ..common.events import FailsafeCleared, FailsafeTriggered, Severity, StatusText
 from ..common.geometry import Circle, polygon_boundary_distance
 from ..common.messages import FlyLeg, FlyVelocity, HoldAt, TakeOff
 from ..common.modes import Mode
@@ -104,9 +105,17 @@ class FenceConfig:
     climb_decel_mps2: float = 2.5    # the vertical stopping distance
 
 
+class FailsafeKind(enum.Enum):
+    GCS = "gcs"
+    BATTERY = "battery"
+    EKF = "ekf"
+    FENCE = "fence"
+    CRASH = "crash"
+
+
 @dataclass(frozen=True)
 class FailsafeAction:
-    kind: str            # "gcs", "battery", "ekf", "fence", "crash"
+    kind: FailsafeKind
     action: int          # ACT_*
     disarm: bool = False
     events: tuple = ()   # FailsafeTriggered / FailsafeCleared to emit before the action
@@ -181,7 +190,7 @@ class Failsafes:
         if age < c.gcs_timeout_s:
             if self.gcs_active:
                 self.gcs_active = False
-                return FailsafeAction("gcs", ACT_NONE, events=(FailsafeCleared("gcs", "GCS Failsafe Cleared"),))
+                return FailsafeAction(FailsafeKind.GCS, ACT_NONE, events=(FailsafeCleared("gcs", "GCS Failsafe Cleared"),))
             return None
         if self.gcs_active:
             return None
@@ -203,7 +212,7 @@ class Failsafes:
             action, msg = ACT_NONE, "GCS Failsafe - Continuing Pilot Control"
         else:
             msg = "GCS Failsafe"
-        return FailsafeAction("gcs", action, disarm, (FailsafeTriggered("gcs", msg),))
+        return FailsafeAction(FailsafeKind.GCS, action, disarm, (FailsafeTriggered("gcs", msg),))
 
     # -- battery ------------------------------------------------------------------------
     def _battery_action(self) -> int:
@@ -255,7 +264,7 @@ class Failsafes:
             events.append(FailsafeTriggered("battery", "Battery Failsafe - Continuing Landing"))
         else:
             events.append(FailsafeTriggered("battery", "Battery Failsafe"))
-        return FailsafeAction("battery", action, disarm, tuple(events))
+        return FailsafeAction(FailsafeKind.BATTERY, action, disarm, tuple(events))
 
     # -- EKF / position ------------------------------------------------------------------
     def _ekf(self, m, t, armed, mode):
@@ -264,7 +273,7 @@ class Failsafes:
             self._pos_lost_t = None
             if self.ekf_active:
                 self.ekf_active = False
-                return FailsafeAction("ekf", ACT_NONE, events=(
+                return FailsafeAction(FailsafeKind.EKF, ACT_NONE, events=(
                     FailsafeCleared("ekf", "EKF Failsafe Cleared", Severity.CRITICAL),))
             return None
         if m.pos_valid:
@@ -272,7 +281,7 @@ class Failsafes:
             self._pos_lost_t = None
             if self.ekf_active:
                 self.ekf_active = False
-                return FailsafeAction("ekf", ACT_NONE, events=(
+                return FailsafeAction(FailsafeKind.EKF, ACT_NONE, events=(
                     FailsafeCleared("ekf", "EKF Failsafe Cleared", Severity.CRITICAL),))
             return None
         if not self._pos_ever_ok:
@@ -284,14 +293,14 @@ class Failsafes:
         self.ekf_active = True
         events = (FailsafeTriggered("ekf", "EKF variance", Severity.CRITICAL),)
         if not armed or mode is Mode.LAND:
-            return FailsafeAction("ekf", ACT_NONE, events=events)
+            return FailsafeAction(FailsafeKind.EKF, ACT_NONE, events=events)
         if not MODES[mode].requires_position and c.ekf_action != EKF_LAND_EVEN_STABILIZE:
-            return FailsafeAction("ekf", ACT_NONE, events=events)
+            return FailsafeAction(FailsafeKind.EKF, ACT_NONE, events=events)
         if c.ekf_action == EKF_REPORT:
-            return FailsafeAction("ekf", ACT_NONE, events=events)
+            return FailsafeAction(FailsafeKind.EKF, ACT_NONE, events=events)
         # AltHold (2) does not exist here: it needs no position, but uqh has no pilot to
         # fly it, so 2 lands as well (ArduCopter falls back to LAND when AltHold fails)
-        return FailsafeAction("ekf", ACT_LAND, events=events)
+        return FailsafeAction(FailsafeKind.EKF, ACT_LAND, events=events)
 
     @property
     def position_ok(self) -> bool:
@@ -369,7 +378,7 @@ class CrashCheck:
         err = math.degrees(math.acos(max(-1.0, cos_err)))
         text = (f"Crash: Disarming: AngErr={err:.0f}>{CRASH_CHECK_ANGLE_DEVIATION_DEG:.0f}, "
                 f"Accel={a:.1f}<{CRASH_CHECK_ACCEL_MAX_MPS2:.1f}")
-        return FailsafeAction("crash", ACT_NONE, True, (FailsafeTriggered("crash", text, Severity.EMERGENCY),))
+        return FailsafeAction(FailsafeKind.CRASH, ACT_NONE, True, (FailsafeTriggered("crash", text, Severity.EMERGENCY),))
 
 
 class FenceMonitor:
@@ -402,6 +411,24 @@ class FenceMonitor:
 
     def enabled_fences(self) -> int:
         return self.present() if self.enabled else 0
+
+    def enable_command(self, value: int, emit) -> bool:
+        """DO_FENCE_ENABLE: 1 enable, 0 disable, 2 disable the floor (uqh has none);
+        what it did or why not as a StatusText to emit."""
+        if value == 1:
+            if not self.present():
+                emit(StatusText("Fence: none selected to enable", Severity.WARNING))
+                return False
+            self.enabled = True
+            emit(StatusText("Fence enabled", Severity.INFO))
+        elif value == 0:
+            self.enabled = False
+            self.breaches = 0
+            emit(StatusText("Fence disabled", Severity.INFO))
+        elif value != 2:
+            emit(StatusText(f"Fence: enable value {value} unknown", Severity.WARNING))
+            return False
+        return True
 
     def alt_max_enabled(self) -> bool:
         return bool(self.enabled_fences() & FENCE_ALT_MAX)
@@ -510,7 +537,7 @@ class FenceMonitor:
         cleared = self.breaches and not now
         self.breaches = now
         if cleared:
-            return FailsafeAction("fence", ACT_NONE, events=(
+            return FailsafeAction(FailsafeKind.FENCE, ACT_NONE, events=(
                 FailsafeCleared("fence", "Fence breach cleared", Severity.NOTICE),)) \
                 if not landed else None
         if not new or not armed:
@@ -518,12 +545,12 @@ class FenceMonitor:
         events = () if landed else (FailsafeTriggered("fence", f"{self.names(new)} breached", Severity.NOTICE),)
         act = FENCE_ACTIONS.get(self.cfg.action, ACT_RTL)
         if act == ACT_NONE:
-            return FailsafeAction("fence", ACT_NONE, events=events)
+            return FailsafeAction(FailsafeKind.FENCE, ACT_NONE, events=events)
         if landed:
-            return FailsafeAction("fence", ACT_NONE, True, events)
+            return FailsafeAction(FailsafeKind.FENCE, ACT_NONE, True, events)
         if d > FENCE_GIVE_UP_M:
             act = ACT_LAND
-        return FailsafeAction("fence", act, False, events)
+        return FailsafeAction(FailsafeKind.FENCE, act, False, events)
 
 
 def _depth(shape, x: float, y: float) -> float:

@@ -15,22 +15,22 @@ ArduCopter is the reference for what each mode does (docs/contract.md §4).
 from __future__ import annotations
 
 import math
+from functools import partial
 from dataclasses import dataclass
 
-from ..common.events import (ArmedChanged, FailsafeTriggered, HomeChanged, Landed, ModeChanged, Severity,
-                             StatusText)
+from ..common.events import ArmedChanged, HomeChanged, Landed, ModeChanged, Severity, StatusText
 from ..common.messages import FlyLeg, FlyVelocity, HoldAt, LandAt, MotorsIdle, MotorsOff, NavStatus, TakeOff
-from ..common.mission import DO_LAND_START
-from ..common.modes import LandedState, Mode
+from ..common.modes import Mode
 from .context import DR_LAND_FLOOR_M, After, NavContext
-from .failsafe import (ACT_AUTO_LAND_START, ACT_BRAKE_LAND, ACT_LAND, ACT_NONE, ACT_RTL, ACT_SMARTRTL,
-                       ACT_SMARTRTL_LAND, ACT_TERMINATE, FailsafeConfig, Failsafes, FenceConfig)
+from .failsafe import FailsafeConfig, Failsafes, FenceConfig
+from .failsafe_response import FailsafeResponse
 from .land_detector import TouchdownDetector
 from .modes import MODES, guided
+from .modes import auto
 from .modes.auto import NAV_COMMANDS
 from .prearm import prearm_failures
 from .sequencer import MissionSequencer
-from .snapshot import NavSnapshot
+from .snapshot import NavSnapshot, snapshot_of, status_of
 
 OFF = MotorsOff()
 IDLE = MotorsIdle()
@@ -76,12 +76,20 @@ class Navigator:
         self.rally: list = []            # common.mission.RallyPoint
         self._idle_since = None          # armed on the ground since (auto-disarm)
         self._snap = None                # the snapshot of the last step, once built
+        self._response = FailsafeResponse(self)
         c = self.ctx = NavContext(self, safe_point or (lambda x, y: (x, y)))   # what the modes get
         c.target = OFF
-        # the context's commands, as the navigator's (the endpoint calls these)
+        # the commands the modes and the context carry out, as the navigator's (the endpoint
+        # calls these): the nose, speed, GUIDED targets (modes/guided.py), the mission (modes/auto.py)
         self.set_roi, self.clear_yaw, self.condition_yaw = c.set_roi, c.clear_yaw, c.condition_yaw
         self.yaw_reached, self.yaw_rate, self.hold_here, self.set_speed = (c.yaw_reached, c.yaw_rate, c.hold_here,
                                                                            c.set_speed)
+        self.refuse = c.refuse
+        self.guided_position = self.goto = partial(guided.fly_to, c)   # (x, y, z ENU[, yaw]) -> accepted
+        self.guided_velocity = partial(guided.fly_velocity, c)         # (vx, vy, vz[, yaw])
+        self.guided_yaw = partial(guided.set_yaw, c)                   # (YawTarget)
+        self.set_mission = partial(auto.replace_mission, c)            # (items)
+        self.set_current = partial(auto.make_current, c)               # (index) -> accepted
 
     def configure(self, cfg: NavConfig, fs: FailsafeConfig | None = None, fence: FenceConfig | None = None) -> None:
         self.cfg = cfg
@@ -107,10 +115,6 @@ class Navigator:
         self.ctx.m = m
 
     @property
-    def t(self):
-        return self.ctx.t
-
-    @property
     def target(self):
         return self.ctx.target
 
@@ -121,10 +125,6 @@ class Navigator:
     @property
     def yaw(self):
         return self.ctx.yaw
-
-    @property
-    def cruise_alt_m(self) -> float:
-        return self.ctx.cruise_alt_m
 
     @property
     def fence(self):
@@ -155,7 +155,7 @@ class Navigator:
         if not self.armed:
             self.landed = True
             c.target = OFF
-            self._failsafe_actions(self._check_failsafes())   # disarmed: breaches, GCS loss reported
+            self._response.carry_out(self._check_failsafes())   # disarmed: breaches, GCS loss reported
             return OFF
         done = self._supervise(c, m, g)
         if done is None:
@@ -166,7 +166,7 @@ class Navigator:
             self._auto_disarm()
         acts = self._check_failsafes()
         if acts:
-            self._failsafe_actions(acts)
+            self._response.carry_out(acts)
         if not self.armed:
             c.target = OFF
         return c.target
@@ -269,68 +269,6 @@ class Navigator:
         return self.failsafes.check(c.t, c.m, self.armed, self.landed, self._mode, c.target, self.home,
                                     self.battery, self.ctrl)
 
-    def _failsafe_actions(self, acts) -> None:
-        for act in acts:
-            for ev in act.events:
-                self.emit(ev)
-            if act.disarm:
-                self.disarm(force=True)
-            elif self.armed:
-                self.do_failsafe_action(act.action, act.kind)
-                if act.kind == "ekf" and act.action != ACT_NONE:
-                    self.emit(FailsafeTriggered("ekf", f"EKF Failsafe: changed to {self.mode.value} Mode",
-                                                Severity.CRITICAL))
-
-    def do_failsafe_action(self, action: int, kind: str = "") -> None:
-        """Copter::do_failsafe_action."""
-        if action == ACT_NONE:
-            return
-        if action == ACT_LAND:
-            self.set_mode(Mode.LAND)
-        elif action in (ACT_RTL, ACT_SMARTRTL):
-            if action == ACT_SMARTRTL:
-                self.emit(StatusText("SmartRTL Unavailable, Trying RTL Mode", Severity.WARNING))
-            self._rtl_or_land()
-        elif action == ACT_SMARTRTL_LAND:
-            self.emit(StatusText("SmartRTL Unavailable, Using Land Mode", Severity.WARNING))
-            self.set_mode(Mode.LAND)
-        elif action == ACT_TERMINATE:
-            self.disarm(force=True)
-        elif action == ACT_AUTO_LAND_START:
-            if not self._jump_to_landing():
-                self.emit(StatusText("Trying RTL Mode", Severity.WARNING))
-                self._rtl_or_land()
-        elif action == ACT_BRAKE_LAND:
-            if not self.set_mode(Mode.BRAKE):
-                self.emit(StatusText("Trying Land Mode", Severity.WARNING))
-                self.set_mode(Mode.LAND)
-
-    def _rtl_or_land(self) -> None:
-        if not self.set_mode(Mode.RTL):
-            self.set_mode(Mode.LAND)
-
-    def _jump_to_landing(self) -> bool:
-        """AP_Mission::jump_to_landing_sequence: AUTO from the nearest DO_LAND_START."""
-        best, best_d = None, math.inf
-        m = self.ctx.m
-        for i, it in enumerate(self.seq.items):
-            if it.command != DO_LAND_START:
-                continue
-            j = i if it.has_position else self.seq.next_nav(i)
-            p = self.seq.items[j] if j is not None else None
-            if p is None or not p.has_position:
-                continue
-            d = math.hypot(p.x - m.x, p.y - m.y)
-            if d < best_d:
-                best, best_d = i, d
-        if best is None or not self.pos_ok:
-            self.emit(StatusText("Unable to start landing sequence", Severity.WARNING))
-            return False
-        self.set_mode(Mode.AUTO, resume=False)
-        self.seq.start(self.ctx, best)
-        self.emit(StatusText("Landing sequence start", Severity.INFO))
-        return True
-
     def gcs_heartbeat(self, t_s: float | None = None) -> None:
         """A HEARTBEAT from the ground station (SYSID_MYGCS) arrived (sim time; None: now)."""
         t = self.ctx.t if t_s is None else t_s
@@ -339,9 +277,6 @@ class Navigator:
     # -- commands (True: accepted) -------------------------------------------------------------
     def emit(self, ev) -> None:
         self.events.append(ev)
-
-    def refuse(self, text: str) -> bool:
-        return self.ctx.refuse(text)
 
     def prearm_failures(self) -> list[str]:
         """ArduCopter's pre-arm checks that uqh has: the reasons, "PreArm: ..." (empty:
@@ -439,49 +374,6 @@ class Navigator:
         self.seq.start(self.ctx, 0 if self.landed else self.seq.index, restart=self.landed)
         return True
 
-    def goto(self, x: float, y: float, alt_m: float) -> bool:
-        """GUIDED go-to (ENU m, alt above the origin)."""
-        return self.guided_position(x, y, alt_m)
-
-    def guided_position(self, x: float, y: float, z: float, yaw=None) -> bool:
-        return guided.fly_to(self.ctx, x, y, z, yaw)
-
-    def guided_velocity(self, vx: float, vy: float, vz: float, yaw=None) -> bool:
-        return guided.fly_velocity(self.ctx, vx, vy, vz, yaw)
-
-    def guided_yaw(self, yaw) -> bool:
-        return guided.set_yaw(self.ctx, yaw)
-
-    def set_mission(self, items) -> None:
-        """Replace the mission. Flying in AUTO, a new mission starts from its first item;
-        an empty one (MISSION_COUNT 0, as ArduCopter) lets the item in flight finish,
-        then the vehicle holds."""
-        flying = self.flying_auto()
-        self.seq.set_items(items)
-        if flying and self.seq.items:
-            self.no_path = False
-            self.seq.start(self.ctx, 0, restart=True)
-        elif flying and self.seq.cmd is not None:
-            self.emit(StatusText("Auto mission changed but failed to restart command", Severity.CRITICAL))
-
-    def set_current(self, index: int) -> bool:
-        """Make item `index` current (MISSION_SET_CURRENT, DO_SET_MISSION_CURRENT); flying
-        in AUTO, fly to it now, otherwise AUTO starts there."""
-        if not 0 <= index < len(self.seq.items):
-            return False
-        if self.flying_auto():
-            self.no_path = False
-            self.ctx.rtl = None
-            self.seq.start(self.ctx, index)
-        else:
-            self.seq.index = index
-            self.seq.prev_wp = None
-            self.seq.completed = False
-        return True
-
-    def flying_auto(self) -> bool:
-        return self.mode is Mode.AUTO and self.armed and not self.landed
-
     def set_home(self, x: float, y: float, z: float) -> bool:
         if not all(math.isfinite(v) for v in (x, y, z)) or abs(x) > LIMIT_XY_M or abs(y) > LIMIT_XY_M:
             return self.refuse("Set home: location out of range")
@@ -504,52 +396,15 @@ class Navigator:
 
     def fence_enable(self, value: int) -> bool:
         """DO_FENCE_ENABLE: 1 enable, 0 disable, 2 disable the floor (uqh has none)."""
-        f = self.fence
-        if value == 1:
-            if not f.present():
-                return self.refuse("Fence: none selected to enable")
-            f.enabled = True
-            self.emit(StatusText("Fence enabled", Severity.INFO))
-        elif value == 0:
-            f.enabled = False
-            f.breaches = 0
-            self.emit(StatusText("Fence disabled", Severity.INFO))
-        elif value != 2:
-            return self.refuse(f"Fence: enable value {value} unknown")
-        return True
+        return self.fence.enable_command(value, self.events.append)
 
     # -- status ---------------------------------------------------------------------------------
     def snapshot(self) -> NavSnapshot:
         """The public status of the last step (built once per step, when first asked)."""
-        s = self._snap
-        if s is None:
-            c = self.ctx
-            tgt = c.target
-            fs = self.failsafes
-            s = self._snap = NavSnapshot(
-                c.t, self.mode, self._active.sub_state(c), self.armed, self.landed, tgt,
-                tgt if isinstance(tgt, FlyLeg) else None, c.yaw, self.seq.index, len(self.seq.items),
-                self.seq.active, self.home, c.speed_mps, self.no_path, fs.gcs_active, fs.batt_level,
-                fs.ekf_active, fs.fence.breaches)
-        return s
+        if self._snap is None:
+            self._snap = snapshot_of(self)
+        return self._snap
 
     def status(self) -> NavStatus:
         """Telemetry's view (with the pre-arm checks, evaluated now)."""
-        tgt = self.ctx.target
-        if not self.armed or self.landed:
-            ls = LandedState.ON_GROUND
-        elif isinstance(tgt, TakeOff):
-            ls = LandedState.TAKEOFF
-        elif isinstance(tgt, LandAt):
-            ls = LandedState.LANDING
-        else:
-            ls = LandedState.IN_AIR
-        fs = self.failsafes
-        f = fs.fence
-        return NavStatus(self.mode, self.armed, self.landed, ls, self.home, self.seq.index,
-                         len(self.seq.items), self.seq.active, self.speed_mps, self.no_path, tgt,
-                         fence_present=bool(f.present()), fence_enabled=bool(f.enabled_fences()),
-                         fence_breached=bool(f.breaches), fence_breaches=f.breaches,
-                         failsafe_gcs=fs.gcs_active, failsafe_battery=fs.batt_level,
-                         failsafe_ekf=fs.ekf_active, pos_valid=self.pos_ok,
-                         prearm_ok=self.armed or not self.prearm_failures(), yaw=self.ctx.yaw)
+        return status_of(self)

@@ -15,6 +15,7 @@ import math
 from ...common.events import ItemReached, ItemStarted, Severity, StatusText
 from ...common.geometry import Leg
 from ...common.messages import FlyLeg
+from ...common.modes import Mode
 from ...common.mission import (DO_CHANGE_SPEED, NAV_DELAY, NAV_LAND, NAV_LOITER_TIME, NAV_LOITER_TURNS,
                                NAV_LOITER_UNLIM, NAV_RETURN_TO_LAUNCH, NAV_SPLINE_WAYPOINT, NAV_TAKEOFF,
                                NAV_WAYPOINT, command_name, is_condition_command)
@@ -61,6 +62,41 @@ class AutoMode(FlightMode):
     def sub_state(self, ctx: NavContext) -> enum.Enum:
         st = ctx.mission.stage
         return st if st is not None and ctx.mission.active else NoSubState.NONE
+
+
+def flying_auto(ctx: NavContext) -> bool:
+    return ctx.mode is Mode.AUTO and ctx.armed and not ctx.landed
+
+
+def replace_mission(ctx: NavContext, items) -> None:
+    """Replace the mission. Flying in AUTO, a new mission starts from its first item;
+    an empty one (MISSION_COUNT 0, as ArduCopter) lets the item in flight finish,
+    then the vehicle holds."""
+    seq = ctx.mission
+    flying = flying_auto(ctx)
+    seq.set_items(items)
+    if flying and seq.items:
+        ctx.clear_no_path()
+        seq.start(ctx, 0, restart=True)
+    elif flying and seq.cmd is not None:
+        ctx.emit(StatusText("Auto mission changed but failed to restart command", Severity.CRITICAL))
+
+
+def make_current(ctx: NavContext, index: int) -> bool:
+    """Make item `index` current (MISSION_SET_CURRENT, DO_SET_MISSION_CURRENT); flying
+    in AUTO, fly to it now, otherwise AUTO starts there."""
+    seq = ctx.mission
+    if not 0 <= index < len(seq.items):
+        return False
+    if flying_auto(ctx):
+        ctx.clear_no_path()
+        ctx.rtl = None
+        seq.start(ctx, index)
+    else:
+        seq.index = index
+        seq.prev_wp = None
+        seq.completed = False
+    return True
 
 
 def _seconds(v: float) -> float:
