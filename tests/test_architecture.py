@@ -46,3 +46,83 @@ def test_a_forbidden_import_breaks_its_contract(tmp_path, module, line, contract
     (name,) = [n for n in names if contract in n]
     text = " ".join(r.stdout.split())          # the report may wrap long names
     assert f"{name} BROKEN" in text, r.stdout[-3000:]
+
+
+# -- the size and state limits inside autopilot/navigation (issue 14) ------------------------------
+NAV_DIR = ROOT / "autopilot" / "navigation"
+MAX_CLASS_LINES, MAX_FUNCTION_LINES = 350, 60
+
+
+def oversized(tree) -> list[str]:
+    """The classes over MAX_CLASS_LINES and functions over MAX_FUNCTION_LINES lines (from
+    the def / class line to the last of its body)."""
+    import ast
+    out = []
+    for n in ast.walk(tree):
+        if isinstance(n, (ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            lines = n.end_lineno - n.lineno + 1
+            limit = MAX_CLASS_LINES if isinstance(n, ast.ClassDef) else MAX_FUNCTION_LINES
+            if lines > limit:
+                out.append(f"{n.name}: {lines} lines > {limit}")
+    return out
+
+
+def string_states(tree) -> list[str]:
+    """State kept as strings: a string constant assigned to an attribute or an item
+    (`self.stage = "climb"`, `r["stage"] = ...`), or compared with (`== "climb"`,
+    `in ("approach", ...)`). Messages (f-strings, StatusText arguments) are not state."""
+    import ast
+
+    def is_str(e):
+        return isinstance(e, ast.Constant) and isinstance(e.value, str)
+    out = []
+    for n in ast.walk(tree):
+        if isinstance(n, ast.Assign) and is_str(n.value) and \
+                any(isinstance(t, (ast.Attribute, ast.Subscript)) for t in n.targets):
+            out.append(f"line {n.lineno}: a string assigned as state")
+        elif isinstance(n, ast.Subscript) and is_str(n.slice):
+            out.append(f"line {n.lineno}: a string key")
+        elif isinstance(n, ast.Compare):
+            for c in (n.left, *n.comparators):
+                if is_str(c) or (isinstance(c, (ast.Tuple, ast.List, ast.Set)) and any(map(is_str, c.elts))):
+                    out.append(f"line {n.lineno}: compared with a string")
+    return out
+
+
+def _nav_trees():
+    import ast
+    return [(p.relative_to(ROOT).as_posix(), ast.parse(p.read_text())) for p in sorted(NAV_DIR.rglob("*.py"))]
+
+
+def test_navigation_has_no_class_over_350_lines_and_no_function_over_60():
+    found = {path: bad for path, tree in _nav_trees() if (bad := oversized(tree))}
+    assert found == {}
+
+
+def test_navigation_keeps_no_state_as_strings():
+    found = {path: bad for path, tree in _nav_trees() if (bad := string_states(tree))}
+    assert found == {}
+
+
+def test_the_limit_checks_catch_what_they_look_for():
+    import ast
+    body = "\n".join(f"    x{i} = {i}" for i in range(61))
+    assert oversized(ast.parse(f"def f():\n{body}\n")) == ["f: 62 lines > 60"]
+    assert oversized(ast.parse("def f():\n" + "\n".join(body.splitlines()[:59]) + "\n")) == []
+    src = ('class R:\n    def go(self):\n        self.stage = "climb"\n        if self.stage == "climb":\n'
+           '            pass\n        r = {}\n        r["stage"] = 1\n        return self.stage in ("a", "b")\n')
+    assert len(string_states(ast.parse(src))) == 4
+    assert string_states(ast.parse('def f(x):\n    emit(StatusText(f"Mode {x}"))\n    return "text"\n')) == []
+
+
+def test_the_modes_get_the_context_not_the_navigator():
+    """No mode imports the navigator or names it (`nav`): they work on the NavContext."""
+    import ast
+    for p in sorted((NAV_DIR / "modes").glob("*.py")):
+        tree = ast.parse(p.read_text())
+        imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+        assert not any(m and m.endswith("navigator") for m in imported), p.name
+        names = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)} | \
+            {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)} | \
+            {a.arg for n in ast.walk(tree) if isinstance(n, ast.arguments) for a in n.args}
+        assert not names & {"nav", "_nav", "Navigator"}, p.name
