@@ -36,8 +36,6 @@ def test_known_types_still_transfer():
         assert [c.mission_type for c in v.take("MISSION_COUNT")] == [mt]
 
 
-@pytest.mark.xfail(strict=True, reason="known, autopilot/navigation (h-modes): DO_CHANGE_SPEED outlives "
-                                       "its mission; ArduCopter's AUTO, GUIDED and RTL entry reset to WPNAV_SPEED")
 def test_a_new_auto_flies_at_wpnav_speed_after_a_do_change_speed():
     # found by hand: an ArduPilot autotest mission (no DO_CHANGE_SPEED) flown at 4 m/s,
     # the speed of the previous mission's DO_CHANGE_SPEED, not WPNAV_SPEED (10 m/s).

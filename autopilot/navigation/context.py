@@ -60,6 +60,17 @@ class NavContext:
         self.velocity_until = None       # a GUIDED velocity target's expiry
         self.land = LandDetector()
 
+    def enter_mode(self) -> None:
+        """What a mode change clears. The speed goes back to WPNAV_SPEED as ArduCopter's
+        wp_and_spline_init does on entering AUTO, GUIDED or RTL: a mission's
+        DO_CHANGE_SPEED does not outlive the mode it was flown in (before, a new AUTO or
+        an RTL flew at the last mission's 4 m/s)."""
+        self.rtl = None
+        self.leg_speed_mps = None
+        self.yaw = None
+        self.velocity_until = None
+        self.speed_override = None
+
     # -- what the navigator owns, read only ----------------------------------------------------
     @property
     def cfg(self):

@@ -342,10 +342,7 @@ class Navigator:
         self.mode = mode
         if old is not new:
             old.on_inactive(c)
-        c.rtl = None
-        c.leg_speed_mps = None
-        c.yaw = None
-        c.velocity_until = None
+        c.enter_mode()
         if c.m is None:
             return True
         if self.armed and (mode is not Mode.AUTO or resume):   # (not resume: the caller starts the mission)
