@@ -290,13 +290,23 @@ class Gcs:
         """GcsError on failure; its `unsure` is True when the vehicle may have taken the
         new list all the same (every item was asked for, the final ACK never came)."""
         up = Uploader(items, target_system=self.target[0], target_component=self.target[1], mission_type=mission_type)
+        n_texts = len(self.texts)
         try:
             self._run(up, timeout or self._budget(len(items)))
             if up.result != ACCEPTED:
                 raise GcsError(up.error or f"upload refused ({up.result})")
         except GcsError as e:
+            if up.result is not None and up.result != ACCEPTED:
+                # the vehicle's reason follows its MISSION_ACK as a STATUSTEXT
+                end = time.monotonic() + 0.5
+                why = []
+                while not why and time.monotonic() < end:
+                    self.pump(0.05)
+                    why = [t for t in self.texts[n_texts:] if t.startswith("upload rejected")]
+                if why:
+                    e = GcsError(f"{e}: {why[-1][len('upload rejected: '):]}")
             e.unsure = up.result is None and up._highest == len(items) - 1
-            raise
+            raise e
 
     def download(self, mission_type: int, timeout: float | None = None):
         d = Downloader(target_system=self.target[0], target_component=self.target[1], mission_type=mission_type)

@@ -622,6 +622,8 @@ def test_an_upload_refused_halfway_puts_back_what_it_replaced(tmp_path):
         f.write_text(json.dumps(bad))
         p = gcs("upload", str(f), "--connect", url)
         one_line_error(p, "vehicle refused the mission: MAV_MISSION_UNSUPPORTED_FRAME")
+        # the item that was refused, as the vehicle numbers it (home is 0), and its reason
+        assert "at item 2 (items 0..5): item 2: frame 1" in p.stderr
         assert "the previous fence put back" in p.stderr
         after = tmp_path / "after.plan"
         assert gcs("download", "--out", str(after), "--connect", url).returncode == 0

@@ -300,6 +300,32 @@ def test_an_item_with_a_nan_position_is_refused_not_raised():
     assert "upload rejected" in srv.events[-1] and "latitude" in srv.events[-1]
 
 
+def test_a_refused_item_ends_the_upload_at_that_item():
+    """A store that checks each item as it arrives (ArduPilot's MissionItemProtocol): item 3
+    of 13 refused gets its MISSION_ACK right after it, nothing after it is asked for, the old
+    list stays, and the ground station's error names item 3 (a refusal at the commit named
+    item 12, the last one asked for)."""
+    from autopilot.mavlink.items import validate_mission_item
+
+    class Checking(Store):
+        def check_item(self, mt, item, count):
+            return validate_mission_item(item, count) if item.seq else (ACCEPTED, "")
+
+    store = Checking()
+    old = make_items(4, rng=random.Random(1))
+    store.items[MISSION] = old
+    items = [Item(i, 3, 16, 0.0, 0.0, 0.0, 0.0, 480000000 + i * 1000, 61000000, 10.0, 0, 1, MISSION)
+             for i in range(13)]
+    items[3] = Item(3, 3, 115, 30.0, -5.0, 0.0, 0.0, 0, 0, 0.0, 0, 1, MISSION)   # CONDITION_YAW rate < 0
+    net = LossyChannel(random.Random(3))
+    srv, up, _ = upload(store, items, net, linger=0)
+    assert up.result == mav.MAV_MISSION_INVALID_PARAM2
+    assert "at item 3 (items 0..12)" in up.error
+    assert up._highest == 3 and same(store.items[MISSION], old) and store.commits == 0
+    assert srv.events[-1].startswith("upload rejected: item 3: yaw rate")
+    assert net.stats[UP][0] == 1 + 4         # COUNT and items 0..3, nothing after the refusal
+
+
 def test_stale_accepted_ack_does_not_end_a_new_upload():
     up = Uploader(make_items(3))
     up.start(0.0)

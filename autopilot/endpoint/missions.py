@@ -10,7 +10,8 @@ from ..common.events import Severity, StatusText
 from ..common.frames import GeoOrigin
 from ..mavlink.dialect import mav
 from ..mavlink.items import (FENCE, MISSION, RALLY, Item, fence_to_obstacles, home_item, index_of,
-                             mission_to_enu, rally_to_enu, validate_fence, validate_mission, validate_rally)
+                             mission_to_enu, rally_to_enu, validate_fence, validate_mission, validate_mission_item,
+                             validate_rally)
 from ..mavlink.missionproto import ACCEPTED, MissionServer
 
 FILES = {MISSION: "mission.json", FENCE: "fence.json", RALLY: "rally.json"}
@@ -72,6 +73,14 @@ class MissionStore:
         n = max(len(items) - 1, 0) if mission_type == MISSION else len(items)
         self.vs.emit(StatusText(f"{what} received: {n} items" if items else f"{what} cleared"))
         return ACCEPTED, ""
+
+    def check_item(self, mission_type: int, item, count: int):
+        """One mission item as it arrives (MissionServer): refused at once with its
+        reason, as ArduPilot checks each MISSION_ITEM_INT. Item 0 (home) and the fence
+        and rally items, whose checks need their neighbours, wait for the commit."""
+        if mission_type != MISSION or item.seq == 0:
+            return ACCEPTED, ""
+        return validate_mission_item(item, count, self._home_amsl_m())
 
     def _home_amsl_m(self):
         """Home's altitude AMSL (None before the origin is known): absolute mission

@@ -85,7 +85,11 @@ class MissionServer:
     `items_of(mission_type) -> list[Item]` and `commit(mission_type, items) -> (result, text)`;
     commit validates and replaces atomically (the old items stay on any error). A
     store may list the types it keeps in `mission_types`; an upload of another type is
-    then refused with UNSUPPORTED at its MISSION_COUNT instead of at the end.
+    then refused with UNSUPPORTED at its MISSION_COUNT instead of at the end. A store
+    may check each item as it arrives, `check_item(mission_type, item, count) ->
+    (result, text)`: a refused item ends the upload with its MISSION_ACK at once, as
+    ArduPilot's MissionItemProtocol does, so the ground station knows which item it was
+    (a refusal at the end named the last item).
 
     `handle(msg, peer, now)` and `tick(now)` return [(peer, message)]; `events` collects
     what a STATUSTEXT should tell."""
@@ -171,7 +175,17 @@ class MissionServer:
             # a duplicate or an item out of order: ask for the expected one again, but
             # not more often than the item timeout
             return [(peer, r.request(now))] if now - r.asked >= ITEM_TIMEOUT_S else []
-        r.items.append(Item.from_msg(m))      # never raises; the store's commit validates
+        it = Item.from_msg(m)                  # never raises; the store validates
+        check = getattr(self.store, "check_item", None)
+        if check is not None:
+            res, text = check(mt, it, r.count)
+            if res != ACCEPTED:
+                del self.rx[mt]
+                self.events.append(f"upload rejected: {text}")
+                # a repeat of this item (our ACK lost) gets the refusal again
+                self.done[mt] = (peer, m.seq + 1, res, r.opened_by, now)
+                return [(peer, ack(r.sysid, r.compid, res, mt))]
+        r.items.append(it)
         r.progress = now
         if len(r.items) < r.count:
             return [(peer, r.request(now))]
@@ -277,7 +291,9 @@ class Uploader(_Client):
 
     def where(self):
         n = len(self.items)
-        return f" at item {self._highest + 1} of {n}" if self._highest >= 0 else " (MISSION_COUNT unanswered)"
+        # the item's seq, as the vehicle's reason and ground stations number it (0 = home
+        # in a mission)
+        return f" at item {self._highest} (items 0..{n - 1})" if self._highest >= 0 else " (MISSION_COUNT unanswered)"
 
     def start(self, now):
         return self._send([mav.MAVLink_mission_count_message(self.ts, self.tc, len(self.items), self.mt)],
