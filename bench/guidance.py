@@ -10,9 +10,9 @@ the path in the paper's scenarios, 20 m in offset-20m); minimum clearance.
 import numpy as np
 
 from autopilot.params import LAW_NAMES, Params
-from uqh_sitl.report import path_xtrack, summarize
-from uqh_sitl.run import run_scenario
-from uqh_sitl.scenario import load_scenario, parse_scenario
+from uqh_sitl.evaluation.report import path_xtrack, summarize
+from uqh_sitl.runner.run import run_scenario
+from uqh_sitl.scenarios.scenario import load_scenario, parse_scenario
 
 SCENARIOS = ["paper-1", "paper-2", "paper-1-noisy", "paper-2-noisy"]
 

@@ -7,7 +7,7 @@ its trajectory, print the fleet figures beside the targets and the failing seeds
 
 --family multi (default): the 3-6 waypoint missions at 10 m and 10 m/s of issue 8;
 hard: the harder family of issue 13 (6-12 waypoints, each at its own altitude and leg
-speed, walls, passages; `uqh_sitl.missions.generate_hard`), judged with its bounds.
+speed, walls, passages; `uqh_sitl.missions.generate.generate_hard`), judged with its bounds.
 Without --noisy or --both the missions are noise-free. --plot DIR writes DIR/<name>.png
 for every failing mission (top view: obstacles, safety zones, waypoints and their safe
 points, the reference route, the flown path; and the height against the distance flown
@@ -34,8 +34,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from uqh_sitl.judge import Zones, obstacle_geometry  # noqa: E402
-from uqh_sitl.missions import AVD_GAP_M, MARGIN_M, fly_mission  # noqa: E402
+from uqh_sitl.evaluation.judge import Zones, obstacle_geometry  # noqa: E402
+from uqh_sitl.missions.generate import AVD_GAP_M, MARGIN_M, fly_mission  # noqa: E402
 
 
 def fly(job):
@@ -67,7 +67,7 @@ def failure_tags(scn, res, v) -> list:
     (close:corner) or elsewhere (close:leg); length ratio > 1.4 with every waypoint passed
     (long); time ratio > 1.3 (slow)."""
     from shapely.geometry import Point
-    from uqh_sitl.judge import Circle
+    from uqh_sitl.evaluation.judge import Circle
     tags = []
     if v.collided:
         tags.append("collision")
@@ -106,7 +106,7 @@ def failure_tags(scn, res, v) -> list:
         tags.append("skip:avoiding" if avoiding else "skip:on-path")
     if not v.collided and v.min_clearance_m < 3.0:
         xs, ys = np.asarray(res.xs), np.asarray(res.ys)
-        from uqh_sitl.judge import obstacle_distance_m
+        from uqh_sitl.evaluation.judge import obstacle_distance_m
         c = np.min([obstacle_distance_m(o, xs, ys) for o in scn.obstacles], axis=0)
         k = int(np.argmin(c))
         near = min(math.dist((xs[k], ys[k]), p) for p in scn.path[1:])

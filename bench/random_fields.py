@@ -8,9 +8,9 @@ import time
 import numpy as np
 
 from autopilot.avoidance.zones import SafetyZones
-from uqh_sitl.fields import random_field
-from uqh_sitl.report import summarize
-from uqh_sitl.run import run_scenario
+from uqh_sitl.missions.fields import random_field
+from uqh_sitl.evaluation.report import summarize
+from uqh_sitl.runner.run import run_scenario
 
 
 def main():

@@ -32,7 +32,7 @@ def measure(loss: float, speed: str, seconds: float, dup: float = 0.0, reorder: 
         ap = subprocess.Popen([py, "-m", "autopilot", "--sim", f"udpin:127.0.0.1:{ap_port}", "--storage", d,
                                "--gcs", f"udpout:127.0.0.1:{gcs_port}"], stdout=subprocess.DEVNULL,
                               stderr=subprocess.DEVNULL)
-        sim = subprocess.Popen([py, "-m", "uqh_sitl.process", "--autopilot", f"udpout:127.0.0.1:{proxy.vehicle_port}",
+        sim = subprocess.Popen([py, "-m", "uqh_sitl.runner.process", "--autopilot", f"udpout:127.0.0.1:{proxy.vehicle_port}",
                                 "--scenario", "paper-2", "--speed", speed], stdout=subprocess.PIPE,
                                stderr=subprocess.DEVNULL, text=True)
         try:

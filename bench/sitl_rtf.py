@@ -31,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 import groundstation.fly as flymod  # noqa: E402
 from groundstation.formats import read_plan  # noqa: E402
-from uqh_sitl.scenario import bundled_scenario_path  # noqa: E402
+from uqh_sitl.scenarios.scenario import bundled_scenario_path  # noqa: E402
 
 SCN = str(bundled_scenario_path("paper-2"))
 TICK = os.sysconf("SC_CLK_TCK")
@@ -153,7 +153,7 @@ def by_hand_rtf(pin, mavsdk, cores):
         ap_out, sim_out = open(Path(d) / "ap.out", "w+"), open(Path(d) / "sim.out", "w+")
         ap = subprocess.Popen([py, "-m", "autopilot", "--sim", f"udpin:127.0.0.1:{p_sim}", "--storage", d, *gcs, *cpu],
                               stdout=ap_out, stderr=subprocess.DEVNULL)
-        sim = subprocess.Popen([py, "-m", "uqh_sitl.process", "--autopilot", f"udpout:127.0.0.1:{p_sim}",
+        sim = subprocess.Popen([py, "-m", "uqh_sitl.runner.process", "--autopilot", f"udpout:127.0.0.1:{p_sim}",
                                 "--scenario", SCN, "--speed", "max", "--wait-armed", *cpu],
                                stdout=sim_out, stderr=subprocess.DEVNULL)
         client = MavsdkClient(p_sdk) if mavsdk else None
@@ -204,7 +204,7 @@ def realtime_cpu(seconds=6.0):
         ap = subprocess.Popen([py, "-m", "autopilot", "--sim", f"udpin:127.0.0.1:{p_sim}", "--storage", d,
                                "--gcs", f"udpout:127.0.0.1:{p_gcs}"], stdout=subprocess.DEVNULL,
                               stderr=subprocess.DEVNULL)
-        sim = subprocess.Popen([py, "-m", "uqh_sitl.process", "--autopilot", f"udpout:127.0.0.1:{p_sim}",
+        sim = subprocess.Popen([py, "-m", "uqh_sitl.runner.process", "--autopilot", f"udpout:127.0.0.1:{p_sim}",
                                 "--scenario", SCN, "--speed", "1"], stdout=subprocess.DEVNULL,
                                stderr=subprocess.DEVNULL)
         try:

@@ -306,7 +306,7 @@ def cmd_watch(args):
 
 def cmd_fly(args):
     from .fly import fly
-    from uqh_sitl.scenario import ScenarioError, load_scenario
+    from uqh_sitl.api import ScenarioError, load_scenario
     try:
         scn = load_scenario(args.scenario or "paper-1")
     except ScenarioError as e:

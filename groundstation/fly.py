@@ -14,7 +14,6 @@ Trajectory and times come from telemetry, in the vehicle's sim time from arming.
 """
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
@@ -32,10 +31,8 @@ from autopilot.common.frames import attitude_ned_to_enu
 from autopilot.mavlink.dialect import mav
 from autopilot.mavlink.items import FENCE, MISSION
 from autopilot.mavlink.modes import MODE_NAMES
-from uqh_sitl.plant import Impact
-from uqh_sitl.process import parse_crash_line
-from uqh_sitl.report import path_xtrack, write_report
-from uqh_sitl.run import LAW_NAMES, RunResult
+from uqh_sitl.api import Impact, RunResult, TruthRow, World, parse_crash_line, path_xtrack, read_truth_log, \
+    simulator_command, write_report
 
 from .client import Gcs, GcsError, same_items
 from .statustext import StatusTextJoiner
@@ -48,6 +45,10 @@ LINK_LOST_S = 5.0     # nothing from the vehicle for this long (wall): the link 
 CLOCK_STALL_S = 10.0  # the vehicle's sim time has not moved for this long (wall): its simulator stopped
 TELEMETRY_HZ = 50     # LOCAL_POSITION_NED and ATTITUDE during a --connect flight
 BODY_RADIUS_M = 0.2   # the simulator's body disk (docs/contract.md §3): touching an obstacle
+# a uqh vehicle's GD_LAW values (docs/contract.md), as a ground station carries a vehicle's
+# parameter metadata: the autopilot's table is not the ground station's to import
+# (tests/test_architecture.py checks that the two agree)
+GD_LAW_NAMES = {0: "paper", 1: "proportional", 2: "l1"}
 
 
 def free_udp_port() -> int:
@@ -191,7 +192,7 @@ class Flight:
         self._joiner = StatusTextJoiner()
         self.land_reached_t = None
         self.crash_text_t = None  # when the vehicle said "Crash: Disarming" (its crash check)
-        self.crash = None         # the crash (uqh_sitl.plant.Impact): the simulator's, else from telemetry
+        self.crash = None         # the crash (uqh_sitl.api.Impact): the simulator's, else from telemetry
         self.land_seq = len(plan.mission) - 1
         self.last_wp = len(plan.mission) - 2      # [home, take-off, speed, waypoints..., land]
         self.params = {}         # what the report needs: GD_TS, AVD_MARGIN, GD_LAW
@@ -249,7 +250,7 @@ class Flight:
 
 
 def _sim_crash(lines):
-    """The crash the simulator printed (uqh_sitl.process.crash_line), or None."""
+    """The crash the simulator printed (uqh_sitl.api.crash_line), or None."""
     for ln in lines:
         if ln.startswith("uqh-sitl: crash at"):
             return parse_crash_line(ln)
@@ -275,10 +276,9 @@ def fly(plan: Plan, out: Path, speed: str = "max", seed: int = 0, connect: str |
                 py = sys.executable
                 procs.start([py, "-m", "autopilot", "--sim", f"udpin:127.0.0.1:{p_sim}",
                              "--gcs", f"udpout:127.0.0.1:{p_gcs}", "--storage", tmp] + cpu, "uqh-autopilot")
-                procs.start([py, "-m", "uqh_sitl.process", "--autopilot", f"udpout:127.0.0.1:{p_sim}",
-                             "--scenario", scenario_path, "--speed", speed, "--seed", str(seed),
-                             "--log", str(Path(tmp) / "truth.csv"), "--log-hz", str(TRUTH_HZ),
-                             "--wait-armed"] + cpu, "uqh-sitl", capture=True)
+                procs.start(simulator_command(f"udpout:127.0.0.1:{p_sim}", scenario_path, speed, seed,
+                                              truth_log=Path(tmp) / "truth.csv", log_hz=TRUTH_HZ, extra=cpu),
+                            "uqh-sitl", capture=True)
                 _connect(gcs, procs, connect_timeout)
             else:
                 gcs = Gcs(connect, tlog=tlog)
@@ -434,7 +434,7 @@ def _make_safe(gcs: Gcs, why: str, action: str = "RTL") -> str:
     return f"{why}: could not command {action} ({last}); the vehicle's own failsafes apply"
 
 
-def _supervise(gcs: Gcs, plan: Plan, flight: Flight, procs, connected: bool) -> tuple[str, str]:
+def _supervise(gcs: Gcs, plan: Plan, flight: Flight, procs, connected: bool) -> tuple[Outcome, str]:
     """Follow the flight to its end -> (outcome, what to tell the user). On a connected
     vehicle every way out but a landing leaves it in RTL or LAND."""
     try:
@@ -450,12 +450,11 @@ def _supervise(gcs: Gcs, plan: Plan, flight: Flight, procs, connected: bool) -> 
     return outcome, why
 
 
-def _follow(gcs: Gcs, plan: Plan, flight: Flight, procs, connected: bool) -> tuple[str, str]:
+def _follow(gcs: Gcs, plan: Plan, flight: Flight, procs, connected: bool) -> tuple[Outcome, str]:
     scn = plan.scenario
     prog = Progress(scn.path, scn.speed)
     obstacles = None
     if connected and scn.obstacles:
-        from uqh_sitl.world import World
         obstacles = World(scn.obstacles)
     last_t, last_t_wall = None, time.monotonic()
     try:
@@ -500,35 +499,26 @@ def _follow(gcs: Gcs, plan: Plan, flight: Flight, procs, connected: bool) -> tup
         prog.done()
 
 
-def _truth_rows(truth: Path, cut: bool = True):
+def _truth_rows(truth: Path, cut: bool = True) -> list[TruthRow]:
     """The truth log (every exchange step) -> rows, cut at the landing: the first
     step after take-off on the ground (z < 0.1 m) with every motor command 0: the
     autopilot disarmed (in the air all four can be 0 for a moment: they saturate).
     cut False: to the end (a crash: the simulator's last row is the impact)."""
     rows, airborne = [], False
-    with open(truth) as f:
-        r = csv.reader(f)
-        next(r)
-        for row in r:
-            try:
-                v = [float(x) for x in row]
-            except ValueError:
-                break                      # a line cut short by the stop
-            if len(v) < 15:
-                break
-            rows.append(v)
-            airborne |= v[3] > 0.1
-            if cut and airborne and v[3] < 0.1 and v[10] == v[11] == v[12] == v[13] == 0.0:
-                break
+    for v in read_truth_log(truth):
+        rows.append(v)
+        airborne |= v.z_m > 0.1
+        if cut and airborne and v.z_m < 0.1 and v.motors_off:
+            break
     return rows
 
 
-def _result(plan: Plan, flight: Flight, outcome: str, truth: Path | None, wall: float, sim_lines) -> RunResult:
+def _result(plan: Plan, flight: Flight, outcome: Outcome, truth: Path | None, wall: float, sim_lines) -> RunResult:
     scn = plan.scenario
     ts = flight.params.get("GD_TS")
     margin = flight.params.get("AVD_MARGIN")
     law = flight.params.get("GD_LAW")
-    res = RunResult(scn, [], [], [], law=LAW_NAMES.get(int(law), "?") if law is not None else "paper")
+    res = RunResult(scn, [], [], [], law=GD_LAW_NAMES.get(int(law), "?") if law is not None else "paper")
     if ts is not None:
         res.ts_s = float(ts)
     if margin is not None:
@@ -542,7 +532,7 @@ def _result(plan: Plan, flight: Flight, outcome: str, truth: Path | None, wall: 
     modes, est, avoid = flight.modes, flight.est, flight.avoid
     if truth is not None and truth.exists():
         full = _truth_rows(truth, cut=outcome is not Outcome.CRASH)
-        res.collided |= any(v[14] for v in full)
+        res.collided |= any(v.collided for v in full)
     else:   # a connected vehicle: the trajectory from telemetry (attitudes from ATTITUDE, motors unknown)
         att = flight.attitude
         full, ai = [], 0
@@ -550,32 +540,32 @@ def _result(plan: Plan, flight: Flight, outcome: str, truth: Path | None, wall: 
             while ai + 1 < len(att) and att[ai + 1][0] <= t:
                 ai += 1
             phi, theta, psi = att[ai][1:] if att and att[ai][0] <= t else (0.0, 0.0, 0.0)
-            full.append([t, x, y, z, vx, vy, vz, phi, theta, psi, 0.0, 0.0, 0.0, 0.0, 0])
+            full.append(TruthRow(t, x, y, z, vx, vy, vz, phi, theta, psi, motors=(0.0, 0.0, 0.0, 0.0)))
         if flight.land_reached_t is not None:
-            full = [v for v in full if v[0] <= flight.land_reached_t]
+            full = [v for v in full if v.t_s <= flight.land_reached_t]
     for v in full:                         # every step: take-off, motion, goal, length as `uqh-sitl run`
-        t = v[0]
-        res.xs.append(v[1])
-        res.ys.append(v[2])
-        if res.takeoff_t is None and v[3] > 0.1:
+        t = v.t_s
+        res.xs.append(v.x_m)
+        res.ys.append(v.y_m)
+        if res.takeoff_t is None and v.z_m > 0.1:
             res.takeoff_t = t
-        if res.move_t is None and v[4] ** 2 + v[5] ** 2 > 0.25:
+        if res.move_t is None and v.vx_mps ** 2 + v.vy_mps ** 2 > 0.25:
             res.move_t = t
-        if res.goal_t is None and math.hypot(v[1] - scn.goal[0], v[2] - scn.goal[1]) < 5.0:
+        if res.goal_t is None and math.hypot(v.x_m - scn.goal[0], v.y_m - scn.goal[1]) < 5.0:
             res.goal_t = t
     if truth is not None:
-        rows = [v for v in full if abs(v[0] * ROWS_HZ - round(v[0] * ROWS_HZ)) < 1e-6]
+        rows = [v for v in full if abs(v.t_s * ROWS_HZ - round(v.t_s * ROWS_HZ)) < 1e-6]
     else:
         rows = full
-    res.sim_time_s = full[-1][0] if full else 0.0
+    res.sim_time_s = full[-1].t_s if full else 0.0
     if outcome is Outcome.GOAL_REACHED and full:
-        res.landed_t = flight.land_reached_t if truth is None and flight.land_reached_t is not None else full[-1][0]
+        res.landed_t = flight.land_reached_t if truth is None and flight.land_reached_t is not None else full[-1].t_s
     mi = ei = ai = 0
     mode_name = "STABILIZE"
     detour = False
-    xt = path_xtrack(scn.path, [r[1] for r in rows], [r[2] for r in rows]) if rows else []
+    xt = path_xtrack(scn.path, [r.x_m for r in rows], [r.y_m for r in rows]) if rows else []
     for i, v in enumerate(rows):
-        t = v[0]
+        t = v.t_s
         while mi < len(modes) and modes[mi][0] <= t:
             mode_name = MODE_NAMES.get(modes[mi][1], str(modes[mi][1]))
             mi += 1
@@ -585,10 +575,10 @@ def _result(plan: Plan, flight: Flight, outcome: str, truth: Path | None, wall: 
             detour = avoid[ai][1] == 1
             ai += 1
         e_est = est[ei][1] if est and est[ei][0] <= t else float(xt[i])
-        res.rows.append((t, v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], float(xt[i]), e_est,
-                         mode_name + (":avoid" if detour else ""), v[10], v[11], v[12], v[13]))
+        res.rows.append((t, v.x_m, v.y_m, v.z_m, v.vx_mps, v.vy_mps, v.vz_mps, v.roll_rad, v.pitch_rad, v.yaw_rad,
+                         float(xt[i]), e_est, mode_name + (":avoid" if detour else ""), *v.motors))
     for t, x in est:
         res.pred.append((t, x, float("nan"), 0))
     for v, e in zip(rows, xt):
-        res.truth_eps.append((v[0], float(e), 0))
+        res.truth_eps.append((v.t_s, float(e), 0))
     return res

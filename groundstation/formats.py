@@ -24,7 +24,7 @@ from autopilot.mavlink.items import (FENCE, FENCE_COMMANDS, FENCE_EXC_CIRCLE, FE
                                      FRAME_REL, FRAME_REL_INT, MISSION, Item, fence_groups, home_item,
                                      obstacles_fence_items, renumber, scenario_mission_items)
 from autopilot.mavlink.dialect import mav
-from uqh_sitl.scenario import DEFAULT_HOME, ScenarioError, load_scenario, parse_scenario
+from uqh_sitl.api import DEFAULT_HOME, ScenarioError, load_scenario, parse_scenario
 
 RALLY = mav.MAV_MISSION_TYPE_RALLY
 NAV_RALLY_POINT = mav.MAV_CMD_NAV_RALLY_POINT      # 5100

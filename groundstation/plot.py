@@ -16,8 +16,7 @@ import numpy as np
 from autopilot.common.frames import GeoOrigin
 from autopilot.common.mission import NAV_WAYPOINT
 from autopilot.mavlink.items import FENCE, MISSION, Item
-from uqh_sitl.report import path_xtrack, plot_report
-from uqh_sitl.scenario import Scenario, ScenarioError, load_scenario
+from uqh_sitl.api import Scenario, ScenarioError, load_scenario, path_xtrack, plot_report
 
 from .client import GcsError, origin_of_home
 from .formats import Plan, obstacles_of

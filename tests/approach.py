@@ -12,9 +12,9 @@ from autopilot.common.messages import Measurement
 from autopilot.common.modes import Mode
 from autopilot.flight import FlightStack
 from autopilot.params import Params
-from uqh_sitl.plant import Plant
-from uqh_sitl.sensors import Wind
-from uqh_sitl.vehicle import load_vehicle
+from uqh_sitl.model.plant import Plant
+from uqh_sitl.world.sensors import Wind
+from uqh_sitl.model.vehicle import load_vehicle
 
 DT = 0.004
 

@@ -38,7 +38,7 @@ class Sitl:
                                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
     def start_sim(self):
-        self.sim = subprocess.Popen([sys.executable, "-m", "uqh_sitl.process", "--autopilot",
+        self.sim = subprocess.Popen([sys.executable, "-m", "uqh_sitl.runner.process", "--autopilot",
                                      f"udpout:127.0.0.1:{self.sim_port}", "--scenario", self.scenario,
                                      "--speed", self.speed, *self.extra_sim],
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -95,7 +95,7 @@ def test_bad_flags_exit_2(tmp_path, capsys):
 
 
 def test_a_generator_is_registered_with_one_line(monkeypatch):
-    from uqh_sitl.fields import random_field
+    from uqh_sitl.missions.fields import random_field
     monkeypatch.setitem(generators.GENERATORS, "straight",
                         generators.Generator(lambda seed, n=3: random_field(seed), options={"n": int}))
     s = parse_spec("scenarios: [{generator: straight, n: 4}]\nseeds: [1, 2]\n")
@@ -107,7 +107,7 @@ def test_a_generator_is_registered_with_one_line(monkeypatch):
 @pytest.mark.flight
 def test_the_hard_family_is_judged_with_its_own_bounds():
     from uqh_sitl.campaign.runner import run_task
-    from uqh_sitl.missions import fly_mission
+    from uqh_sitl.missions.generate import fly_mission
     s = parse_spec("scenarios: [{generator: hard}]\nseeds: [3]\n")
     row = run_task(s.tasks[0])
     _scn, _info, _res, v = fly_mission(3, False, family="hard")     # as bench/missions.py judges it

@@ -16,8 +16,8 @@ from autopilot.common.frames import GeoOrigin
 from autopilot.mavlink.items import FENCE, obstacles_fence_items, scenario_mission_items
 from groundstation.formats import wpl_text
 from sitl import Sitl, connect, free_port, recv
-from uqh_sitl.scenario import load_scenario
-from uqh_sitl.world import World
+from uqh_sitl.scenarios.scenario import load_scenario
+from uqh_sitl.world.obstacles import World
 
 pytestmark = pytest.mark.process
 

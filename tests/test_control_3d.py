@@ -15,9 +15,9 @@ import pytest
 from autopilot.common.messages import COURSE, MOTORS_RUN, Measurement, Setpoint
 from autopilot.control.controller import ControlConfig, Controller
 from autopilot.control.mixer import Mixer
-from uqh_sitl.plant import Plant
-from uqh_sitl.scenario import parse_scenario
-from uqh_sitl.vehicle import load_vehicle
+from uqh_sitl.model.plant import Plant
+from uqh_sitl.scenarios.scenario import parse_scenario
+from uqh_sitl.model.vehicle import load_vehicle
 
 V = load_vehicle()
 ANGLE_MAX_DEG = 35.0
@@ -146,7 +146,7 @@ def _passes(scn, rows):
 @pytest.mark.flight
 @pytest.mark.parametrize("wind", [(0.0, 0.0), (5.0, -3.0)])
 def test_a_3d_mission_of_25_m_steps_at_15_mps_reaches_every_altitude(wind):
-    from uqh_sitl.run import run_scenario
+    from uqh_sitl.runner.run import run_scenario
     path = [(0, 0), (120, 0), (120, 90), (20, 90), (20, 10), (140, 40)]
     alts = [10, 35, 10, 30, 5, 28]
     speeds = [15, 15, 15, 8, 15, 5]
@@ -166,7 +166,7 @@ def test_a_3d_mission_of_25_m_steps_at_15_mps_reaches_every_altitude(wind):
 
 @pytest.mark.flight
 def test_a_slower_next_leg_is_braked_to_before_its_waypoint():
-    from uqh_sitl.run import run_scenario
+    from uqh_sitl.runner.run import run_scenario
     scn = _mission([(0, 0), (150, 0), (150, 60)], [10, 10, 10], [15, 15, 3])
     res = run_scenario(scn, seed=2)
     assert res.outcome == "goal_reached"

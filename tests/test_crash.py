@@ -18,10 +18,10 @@ from autopilot.common.modes import Mode
 from autopilot.navigation.failsafe import CRASH_CHECK_TRIGGER_S, FailsafeConfig, Failsafes, thrust_axis_error_cos
 from autopilot.navigation.navigator import Navigator
 from uqh_sitl import plant as plant_mod
-from uqh_sitl.plant import CRASH_TILT_DEG, CRASH_VH_MPS, CRASH_VZ_MPS, NHIT, NX, Impact, Plant, is_crash
-from uqh_sitl.process import crash_line, parse_crash_line
-from uqh_sitl.scenario import ScenarioError, load_scenario, parse_scenario
-from uqh_sitl.vehicle import load_vehicle
+from uqh_sitl.model.plant import CRASH_TILT_DEG, CRASH_VH_MPS, CRASH_VZ_MPS, NHIT, NX, Impact, Plant, is_crash
+from uqh_sitl.runner.process import crash_line, parse_crash_line
+from uqh_sitl.scenarios.scenario import ScenarioError, load_scenario, parse_scenario
+from uqh_sitl.model.vehicle import load_vehicle
 
 V = load_vehicle()
 
@@ -263,7 +263,7 @@ CUT = {"start": [5, 20], "path": [[0, 0], [250, 150]], "duration": 60, "faults":
 
 @pytest.mark.flight
 def test_motors_cut_after_the_goal_is_reached_is_still_a_crash():
-    from uqh_sitl.run import run_scenario
+    from uqh_sitl.runner.run import run_scenario
     # the goal is reached, the landing has begun: then the rotors stop at 10 m
     scn = load_scenario("paper-1")
     normal = run_scenario(dataclasses.replace(scn, duration=60.0))
@@ -310,8 +310,8 @@ def test_uqh_gcs_fly_motors_cut_ends_crash_exit_3_as_uqh_sitl_run(tmp_path):
     assert "the vehicle crashed at t=" in p.stderr
     s = json.loads((out / "summary.json").read_text())
     assert s["outcome"] == "crash"
-    from uqh_sitl.run import run_scenario
-    from uqh_sitl.scenario import load_scenario as load
+    from uqh_sitl.runner.run import run_scenario
+    from uqh_sitl.scenarios.scenario import load_scenario as load
     ref = run_scenario(load(f))
     assert ref.outcome is Outcome.CRASH
     c, r = s["crash"], ref.crash

@@ -8,7 +8,7 @@ from pathlib import Path
 import yaml
 
 from autopilot.endpoint.process import build_parser as autopilot_parser
-from uqh_sitl.process import build_parser as sim_parser
+from uqh_sitl.runner.process import build_parser as sim_parser
 
 ROOT = Path(__file__).resolve().parents[1]
 

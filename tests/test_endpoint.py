@@ -10,7 +10,7 @@ from autopilot.mavlink.dialect import mav
 from autopilot.mavlink.items import FENCE, MISSION, obstacles_fence_items, scenario_mission_items
 from autopilot.mavlink.missionproto import Clearer, Downloader, Uploader
 from autopilot.mavlink.wire import MavWire
-from uqh_sitl.scenario import load_scenario
+from uqh_sitl.scenarios.scenario import load_scenario
 from vehicle import Vehicle
 
 SCN = load_scenario("paper-2")

@@ -17,7 +17,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from autopilot.common.frames import GeoOrigin
 from autopilot.mavlink.items import FENCE, MISSION, obstacles_fence_items, scenario_mission_items
 from sitl import Sitl, arm_and_take_off, command, connect, free_port, recv
-from uqh_sitl.scenario import load_scenario
+from uqh_sitl.scenarios.scenario import load_scenario
 
 pytestmark = pytest.mark.process
 

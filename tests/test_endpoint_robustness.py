@@ -22,7 +22,7 @@ from autopilot.mavlink.dialect import mav
 from autopilot.mavlink.items import MISSION, Item, scenario_mission_items
 from autopilot.mavlink.wire import MavWire, fit
 from autopilot.params import SPECS, Params
-from uqh_sitl.scenario import load_scenario
+from uqh_sitl.scenarios.scenario import load_scenario
 from vehicle import Vehicle
 
 SCN = load_scenario("paper-2")

@@ -16,8 +16,8 @@ from autopilot.guidance.ekf import CrossTrackEKF
 from autopilot.guidance.follower import FollowerConfig, LegFollower
 from autopilot.guidance.laws import PaperLaw, cross_track, paper_heading, predict_xtrack, saturation
 from autopilot.guidance.path import END, START, STOP_LEAD_M, STOP_SPEED_MPS, CornerConfig, build_path
-from uqh_sitl.plant import Plant
-from uqh_sitl.vehicle import load_vehicle, mix
+from uqh_sitl.model.plant import Plant
+from uqh_sitl.model.vehicle import load_vehicle, mix
 
 V = load_vehicle()
 

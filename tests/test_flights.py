@@ -8,10 +8,10 @@ from autopilot.common.geometry import inflate_obstacle
 from autopilot.params import Params
 from autopilot.avoidance.zones import SafetyZones
 from autopilot.avoidance.visgraph import VisibilityGraph
-from uqh_sitl.report import path_xtrack, summarize
-from uqh_sitl.fields import random_field
-from uqh_sitl.run import run_scenario
-from uqh_sitl.scenario import load_scenario, parse_scenario
+from uqh_sitl.evaluation.report import path_xtrack, summarize
+from uqh_sitl.missions.fields import random_field
+from uqh_sitl.runner.run import run_scenario
+from uqh_sitl.scenarios.scenario import load_scenario, parse_scenario
 
 pytestmark = pytest.mark.flight
 
@@ -136,9 +136,9 @@ def test_each_leg_flies_at_its_waypoint_altitude():
     from autopilot.flight import FlightStack
     from autopilot.common.mission import NAV_LAND, NAV_TAKEOFF, NAV_WAYPOINT, MissionItem
     from autopilot.mavlink.simlink import wire
-    from uqh_sitl.plant import Plant
-    from uqh_sitl.sensors import Sensors
-    from uqh_sitl.vehicle import load_vehicle
+    from uqh_sitl.model.plant import Plant
+    from uqh_sitl.world.sensors import Sensors
+    from uqh_sitl.model.vehicle import load_vehicle
     mission = [MissionItem(NAV_TAKEOFF, alt=10), MissionItem(NAV_WAYPOINT, 0, 0, 10),
                MissionItem(NAV_WAYPOINT, 100, 0, 10), MissionItem(NAV_WAYPOINT, 200, 0, 20),
                MissionItem(NAV_LAND, 200, 0, 0)]
@@ -178,7 +178,7 @@ def _fly(d, seed=0, params=None):
     items reported reached (ItemReached, 0-based), in order."""
     from autopilot.common.events import ItemReached
     from autopilot.flight import FlightStack
-    from uqh_sitl.judge import judge_run
+    from uqh_sitl.evaluation.judge import judge_run
     scn = parse_scenario(d)
     reached = []
     take = FlightStack.take_events
@@ -247,7 +247,7 @@ def test_a_waypoint_in_the_pocket_of_a_u_is_reached():
 
 
 def test_a_goal_in_two_overlapping_zones_is_landed_on_at_their_nearest_exit():
-    from uqh_sitl.judge import Zones
+    from uqh_sitl.evaluation.judge import Zones
     obstacles = [{"polygon": [[203, -10], [213, -10], [213, 10], [203, 10]]},
                  {"circle": {"center": [196, 9], "radius": 3}}]
     scn, res, v = _fly({"start": [0, 0], "path": [[0, 0], [200, 0]], "duration": 90, "obstacles": obstacles})
@@ -285,10 +285,10 @@ def test_guided_target_inside_a_zone_is_flown_to_its_true_nearest_safe_point():
     from autopilot.common.geometry import Polygon
     from autopilot.common.modes import Mode
     from autopilot.flight import FlightStack
-    from uqh_sitl.judge import Zones
-    from uqh_sitl.plant import Plant
-    from uqh_sitl.sensors import Sensors
-    from uqh_sitl.vehicle import load_vehicle
+    from uqh_sitl.evaluation.judge import Zones
+    from uqh_sitl.model.plant import Plant
+    from uqh_sitl.world.sensors import Sensors
+    from uqh_sitl.model.vehicle import load_vehicle
     sq = Polygon(((40, -10), (60, -10), (60, 10), (40, 10)))
     fs = FlightStack(obstacles=[sq])
     loop = _Loop(fs, Plant(load_vehicle()), Sensors())
@@ -310,9 +310,9 @@ def test_routes_stay_inside_an_inclusion_fence_by_its_margin():
     from autopilot.common.mission import NAV_LAND, NAV_TAKEOFF, NAV_WAYPOINT, MissionItem
     from autopilot.common.modes import Mode
     from autopilot.flight import FlightStack
-    from uqh_sitl.plant import Plant
-    from uqh_sitl.sensors import Sensors
-    from uqh_sitl.vehicle import load_vehicle
+    from uqh_sitl.model.plant import Plant
+    from uqh_sitl.world.sensors import Sensors
+    from uqh_sitl.model.vehicle import load_vehicle
     fence = Polygon(((0, 0), (100, 0), (100, 60), (60, 60), (60, 100), (0, 100)))
     mission = [MissionItem(NAV_TAKEOFF, alt=10), MissionItem(NAV_WAYPOINT, 90, 40, 10),
                MissionItem(NAV_WAYPOINT, 40, 90, 10), MissionItem(NAV_LAND, 40, 90, 0)]

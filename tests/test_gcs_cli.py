@@ -371,7 +371,7 @@ obstacles:
 
 
 def test_yaml_download_round_trips_start_altitudes_and_speeds(tmp_path):
-    from uqh_sitl.scenario import load_scenario
+    from uqh_sitl.scenarios.scenario import load_scenario
     port = free_port()
     src = tmp_path / "three-d.yaml"
     src.write_text(SCENARIO_3D)
@@ -399,7 +399,7 @@ obstacles:
 
 
 def test_a_scenario_about_another_home_is_refused_unless_rebased(tmp_path):
-    from uqh_sitl.scenario import load_scenario
+    from uqh_sitl.scenarios.scenario import load_scenario
     port = free_port()
     z = tmp_path / "zurich.yaml"
     z.write_text(ZURICH_SCENARIO)

@@ -1,5 +1,5 @@
 """Ground-station file formats in memory (groundstation/formats.py, the scenario
-reader in uqh_sitl/scenario.py): every round trip loses nothing or fails loudly, a
+reader in uqh_sitl/scenarios/scenario.py): every round trip loses nothing or fails loudly, a
 refusal writes nothing, scenarios are placed about the vehicle's home or refused."""
 import json
 import math
@@ -14,7 +14,7 @@ from autopilot.mavlink.items import FENCE, FENCE_INC_CIRCLE, FRAME_REL_INT, Item
 from groundstation.client import same_items
 from groundstation.formats import (NAV_RALLY_POINT, RALLY, FormatError, Plan, check_home, from_scenario, read_plan,
                                    scenario_dict, write_plan)
-from uqh_sitl.scenario import ScenarioError, bundled_scenario_names, load_scenario, parse_scenario
+from uqh_sitl.scenarios.scenario import ScenarioError, bundled_scenario_names, load_scenario, parse_scenario
 
 NANCY = (48.6656, 6.1557, 200.0)
 ZURICH = (47.3769, 8.5417, 408.0)

@@ -10,8 +10,8 @@ import groundstation.plot as gplot
 from autopilot.mavlink.wire import MavWire
 from autopilot.mavlink.dialect import mav
 from autopilot.mavlink.items import MISSION
-from uqh_sitl.report import write_report
-from uqh_sitl.scenario import load_scenario
+from uqh_sitl.evaluation.report import write_report
+from uqh_sitl.scenarios.scenario import load_scenario
 
 
 @pytest.fixture
@@ -26,7 +26,7 @@ def drawn(monkeypatch):
 
 
 def _folder(tmp_path, summary_extra, drop=()):
-    from uqh_sitl.run import RunResult
+    from uqh_sitl.api import RunResult
     scn = load_scenario("paper-2")
     res = RunResult(scn, [(t * 0.02, 5 + t, 20, 10, 1, 0, 0, 0, 0, 0, 0.1, 0.1, "AUTO", 0.5, 0.5, 0.5, 0.5)
                           for t in range(50)], [5.0, 6.0], [20.0, 20.0])

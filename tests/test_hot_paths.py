@@ -19,8 +19,8 @@ from autopilot.mavlink.simlink import att_fields, lpn_fields, measurement_from_f
 from autopilot.navigation.dead_reckoning import DeadReckoning
 from autopilot.navigation.failsafe import FailsafeConfig, Failsafes
 from uqh_sitl import simstep
-from uqh_sitl.run import run_scenario
-from uqh_sitl.scenario import load_scenario
+from uqh_sitl.runner.run import run_scenario
+from uqh_sitl.scenarios.scenario import load_scenario
 
 SPECIAL = (0.0, -0.0, 1.0, -1.0, 1e-300, -1e-300, 1e300, -1e300, math.inf, -math.inf, math.nan)
 

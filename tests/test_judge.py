@@ -1,4 +1,4 @@
-"""The judge of issue 13 (uqh_sitl/judge.py) on synthetic trajectories: ground contacts
+"""The judge of issue 13 (uqh_sitl/evaluation/judge.py) on synthetic trajectories: ground contacts
 seen from the trajectory whatever the run says, waypoint altitudes, per-leg speed, tilt,
 the per-leg kinematic reference, closed passages; and the harder mission family."""
 import math
@@ -7,11 +7,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from uqh_sitl.judge import (FlightState, Polygon, Zones, judge, judge_run, kinematic_profile, leg_segment_speeds,
+from uqh_sitl.evaluation.judge import (FlightState, Polygon, Zones, judge, judge_run, kinematic_profile, leg_segment_speeds,
                             obstacle_distance_m, profile_time_s, reference_route)
-from uqh_sitl.missions import (AVD_GAP_M, HARD_NEAR_M, MARGIN_M, generate_mission, judge_bounds, mission_to_dict,
+from uqh_sitl.missions.generate import (AVD_GAP_M, HARD_NEAR_M, MARGIN_M, generate_mission, judge_bounds, mission_to_dict,
                                random_mission)
-from uqh_sitl.scenario import parse_scenario
+from uqh_sitl.scenarios.scenario import parse_scenario
 
 DT = 0.004
 

@@ -13,7 +13,7 @@ from autopilot.common.frames import GeoOrigin
 from autopilot.mavlink.items import FENCE, MISSION, Item, obstacles_fence_items, scenario_mission_items
 from autopilot.endpoint.parameters import unpack_params
 from autopilot.mavlink.missionproto import Uploader
-from uqh_sitl.scenario import load_scenario
+from uqh_sitl.scenarios.scenario import load_scenario
 from sitl import Sitl, arm_and_take_off, command, connect, recv
 
 pytestmark = pytest.mark.process

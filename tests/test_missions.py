@@ -6,11 +6,11 @@ import multiprocessing as mp
 import numpy as np
 import pytest
 
-from uqh_sitl.judge import (Circle, Polygon, Zones, judge, kinematic_profile, obstacle_distance_m,
+from uqh_sitl.evaluation.judge import (Circle, Polygon, Zones, judge, kinematic_profile, obstacle_distance_m,
                             obstacle_geometry, profile_time_s, reference_route)
-from uqh_sitl.missions import (CORRIDOR_MIN_M, MARGIN_M, MERGED_MAX_M, generate_mission,
+from uqh_sitl.missions.generate import (CORRIDOR_MIN_M, MARGIN_M, MERGED_MAX_M, generate_mission,
                                mission_to_dict, random_mission, fly_mission_summary)
-from uqh_sitl.scenario import parse_scenario
+from uqh_sitl.scenarios.scenario import parse_scenario
 from shapely.geometry import Point
 
 GEN_SEEDS = range(150)
@@ -355,12 +355,12 @@ def test_missions_time_ratio(flown):
 
 @pytest.mark.flight          # a whole flight: the flight tier
 def test_judge_agrees_with_the_simulators_world_on_a_real_flight():
-    """Two independent clearance computations (shapely here, numpy in uqh_sitl.world)
+    """Two independent clearance computations (shapely here, numpy in uqh_sitl.world.obstacles)
     on the paper's scenario 2, which the autopilot flies well."""
-    from uqh_sitl.judge import judge_run
-    from uqh_sitl.run import run_scenario
-    from uqh_sitl.scenario import load_scenario
-    from uqh_sitl.world import World
+    from uqh_sitl.evaluation.judge import judge_run
+    from uqh_sitl.runner.run import run_scenario
+    from uqh_sitl.scenarios.scenario import load_scenario
+    from uqh_sitl.world.obstacles import World
     scn = load_scenario("paper-2")
     res = run_scenario(scn)
     v = judge_run(res)

@@ -11,7 +11,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from autopilot.common.frames import GeoOrigin
 from sitl import Sitl, arm_and_take_off, command, connect, free_port, recv
-from uqh_sitl.scenario import load_scenario
+from uqh_sitl.scenarios.scenario import load_scenario
 
 pytestmark = pytest.mark.process
 

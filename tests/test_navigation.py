@@ -480,7 +480,7 @@ def test_guided_goes_around_obstacles_and_to_the_safe_point_of_a_target_inside_o
     scn = v.scenario
     assert v.upload(obstacles_fence_items(scn.obstacles, v.origin), FENCE) == mav.MAV_MISSION_ACCEPTED
     v.guided_takeoff(10.0)
-    from uqh_sitl.world import World
+    from uqh_sitl.world.obstacles import World
     world = World(scn.obstacles)
     track = []
     local_target(v, 1, POS_ONLY, x=110, y=200, z=-10)    # behind the square, seen from (120, 50)
@@ -511,7 +511,7 @@ def test_rtl_climbs_to_rtl_alt_returns_around_obstacles_and_lands_at_home():
     v.step(250 * 30)
     assert math.hypot(v.pos[0] - 200, v.pos[1] - 110) < 2.5
     assert v.command(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH) == mav.MAV_RESULT_ACCEPTED
-    from uqh_sitl.world import World
+    from uqh_sitl.world.obstacles import World
     track = []
     for _ in range(int(90 / 0.04)):
         v.step(10)

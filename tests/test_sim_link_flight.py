@@ -15,13 +15,13 @@ from autopilot.mavlink.items import fence_to_obstacles, mission_to_enu, obstacle
 from autopilot.mavlink.simlink import ID_ACT, FastCodec
 from autopilot.mavlink.wire import MavWire
 from autopilot.params import Params
-from uqh_sitl.plant import Plant
-from uqh_sitl.run import run_scenario
-from uqh_sitl.scenario import load_scenario
-from uqh_sitl.sensors import Wind
-from uqh_sitl.simstep import SimSensors
-from uqh_sitl.vehicle import load_vehicle
-from uqh_sitl.world import World
+from uqh_sitl.model.plant import Plant
+from uqh_sitl.runner.run import run_scenario
+from uqh_sitl.scenarios.scenario import load_scenario
+from uqh_sitl.world.sensors import Wind
+from uqh_sitl.runner.simstep import SimSensors
+from uqh_sitl.model.vehicle import load_vehicle
+from uqh_sitl.world.obstacles import World
 from vehicle import Vehicle
 
 pytestmark = pytest.mark.flight

@@ -9,12 +9,12 @@ import pytest
 from autopilot.common.frames import (body_frd_to_enu, enu_to_body_frd, euler_rates_to_body_frd, isa_altitude_m,
                                      isa_pressure_pa, isa_temperature_c)
 from autopilot.mavlink.simlink import ID_BATT, ID_HIL_SENSOR, ID_LPN, battery_from_fields, wire_fields
-from uqh_sitl.battery import Battery, cell_ocv_v, load_current_a, rotor_power_w
-from uqh_sitl.plant import Plant
-from uqh_sitl.scenario import ScenarioError, parse_scenario
-from uqh_sitl.sensors import Imu
-from uqh_sitl.simstep import SimSensors, exchange_period_us
-from uqh_sitl.vehicle import load_vehicle
+from uqh_sitl.model.battery import Battery, cell_ocv_v, load_current_a, rotor_power_w
+from uqh_sitl.model.plant import Plant
+from uqh_sitl.scenarios.scenario import ScenarioError, parse_scenario
+from uqh_sitl.world.sensors import Imu
+from uqh_sitl.runner.simstep import SimSensors, exchange_period_us
+from uqh_sitl.model.vehicle import load_vehicle
 
 V = load_vehicle()
 HOVER_T = V.m_kg * V.g_mps2 / 4          # N per rotor

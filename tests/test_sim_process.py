@@ -14,14 +14,14 @@ from groundstation.fly import fly
 from groundstation.formats import read_plan
 from tools.lossproxy import LossProxy
 from sitl import connect, free_port, recv
-from uqh_sitl.scenario import bundled_scenario_path
+from uqh_sitl.scenarios.scenario import bundled_scenario_path
 
 pytestmark = pytest.mark.process
 PY = sys.executable
 
 
 def sim_cmd(*args):
-    return subprocess.run([PY, "-m", "uqh_sitl.process", *args], capture_output=True, text=True, timeout=60)
+    return subprocess.run([PY, "-m", "uqh_sitl.runner.process", *args], capture_output=True, text=True, timeout=60)
 
 
 @pytest.mark.parametrize("args, needle", [
@@ -76,7 +76,7 @@ def test_an_exchange_rate_of_400_hz_runs_the_lockstep():
     procs = Procs()
     try:
         procs.start(["autopilot", "--sim", f"udpin:127.0.0.1:{sim_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}"])
-        procs.start(["uqh_sitl.process", "--autopilot", f"udpout:127.0.0.1:{sim_port}", "--scenario", "paper-1",
+        procs.start(["uqh_sitl.runner.process", "--autopilot", f"udpout:127.0.0.1:{sim_port}", "--scenario", "paper-1",
                      "--speed", "4", "--exchange-hz", "400"])
         c = connect(gcs_port)
         first = recv(c, "ATTITUDE", 10)
@@ -104,7 +104,7 @@ def fly_by_hand(tmp, loss=None):
         procs.start(["autopilot", "--sim", f"udpin:127.0.0.1:{ap_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}",
                      "--storage", str(tmp / "st")])
         to = proxy.vehicle_port if proxy else ap_port
-        procs.start(["uqh_sitl.process", "--autopilot", f"udpout:127.0.0.1:{to}", "--scenario", "paper-1",
+        procs.start(["uqh_sitl.runner.process", "--autopilot", f"udpout:127.0.0.1:{to}", "--scenario", "paper-1",
                      "--speed", "max", "--wait-armed", "--log", str(tmp / "truth.csv")])
         summary = fly(plan, tmp / "out", speed="max", connect=f"udpin:127.0.0.1:{gcs_port}", connect_timeout=30)
         if proxy:
@@ -149,7 +149,7 @@ def test_a_stranger_on_the_simulator_port_changes_nothing(tmp_path):
     stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         procs.start(["autopilot", "--sim", f"udpin:127.0.0.1:{sim_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}"])
-        procs.start(["uqh_sitl.process", "--autopilot", f"udpout:127.0.0.1:{sim_port}", "--scenario", "paper-1",
+        procs.start(["uqh_sitl.runner.process", "--autopilot", f"udpout:127.0.0.1:{sim_port}", "--scenario", "paper-1",
                      "--speed", "2"])
         c = connect(gcs_port)
         home = recv(c, "HOME_POSITION", 10)

@@ -7,7 +7,7 @@ import textwrap
 
 import pytest
 
-from uqh_sitl.scenario import ScenarioError, load_scenario, parse_scenario
+from uqh_sitl.scenarios.scenario import ScenarioError, load_scenario, parse_scenario
 
 pytestmark = pytest.mark.process
 
@@ -115,7 +115,7 @@ def test_bundled_scenarios_load():
 
 def test_a_southern_home_with_a_negative_latitude_is_a_value_not_a_flag():
     # ArduPilot's default site (CMAC) is -35.36,149.16,584: argparse alone reads it as a flag
-    from uqh_sitl.process import build_parser
+    from uqh_sitl.runner.process import build_parser
     a = build_parser().parse_args(["--home", "-35.363261,149.165230,584", "--seed", "-1",
                                    "--position-lost-at", "-.5"])
     assert (a.home, a.seed, a.position_lost_at) == ("-35.363261,149.165230,584", -1, "-.5")

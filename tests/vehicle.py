@@ -14,10 +14,10 @@ from autopilot.mavlink.dialect import mav
 from autopilot.mavlink.simlink import ID_ACT, FastCodec
 from autopilot.mavlink.wire import MavWire
 from autopilot.params import Params
-from uqh_sitl.plant import Plant
-from uqh_sitl.scenario import load_scenario
-from uqh_sitl.simstep import SimSensors
-from uqh_sitl.vehicle import load_vehicle
+from uqh_sitl.model.plant import Plant
+from uqh_sitl.scenarios.scenario import load_scenario
+from uqh_sitl.runner.simstep import SimSensors
+from uqh_sitl.model.vehicle import load_vehicle
 
 GCS_PEER = ("127.0.0.1", 14550)   # a name for the ground station's address; never used as a socket
 

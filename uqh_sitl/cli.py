@@ -31,9 +31,9 @@ def _parse_params(pairs):
 
 
 def cmd_run(args) -> int:
-    from .report import write_report
-    from .run import make_params, run_scenario
-    from .scenario import load_scenario
+    from .evaluation.report import write_report
+    from .runner.run import make_params, run_scenario
+    from .scenarios.scenario import load_scenario
 
     t_start = time.perf_counter()
     try:
@@ -80,7 +80,7 @@ def main(argv=None) -> int:
             build_parser().print_help()
             print("\nwithout a sub-command: the simulator process; uqh-sitl --help-process for its flags")
             return EXIT_OK
-        from .process import main as sim_main
+        from .runner.process import main as sim_main
         return sim_main([a for a in argv if a != "--help-process"] + (["--help"] if "--help-process" in argv else []))
     args = build_parser().parse_args(argv)
     try:

@@ -31,7 +31,7 @@ from autopilot.mavlink.items import FRAME_REL_INT, MISSION, Item, home_item  # n
 from groundstation.client import Gcs, GcsError  # noqa: E402
 from groundstation.formats import wpl_text  # noqa: E402
 from sitl import Sitl, free_port  # noqa: E402
-from uqh_sitl.scenario import load_scenario  # noqa: E402
+from uqh_sitl.scenarios.scenario import load_scenario  # noqa: E402
 
 from .lossproxy import LossProxy  # noqa: E402
 

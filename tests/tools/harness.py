@@ -30,7 +30,7 @@ from autopilot.common.frames import GeoOrigin  # noqa: E402
 from autopilot.mavlink.items import FENCE, MISSION, scenario_mission_items  # noqa: E402
 from groundstation.client import Gcs, GcsError, same_items  # noqa: E402
 from groundstation.formats import read_plan  # noqa: E402
-from uqh_sitl.scenario import bundled_scenario_path, load_scenario  # noqa: E402
+from uqh_sitl.scenarios.scenario import bundled_scenario_path, load_scenario  # noqa: E402
 
 
 def free_port() -> int:
@@ -154,7 +154,7 @@ class Vehicle:
         self.n_sim += 1
         self.truth = self.folder / f"truth-{self.n_sim}.csv"
         log = ["--log", str(self.truth), "--log-hz", str(self.log_hz)] if self.truth_log else []
-        self.sim = self._popen(["uqh_sitl.process", "--autopilot", f"udpout:127.0.0.1:{self.sim_port}",
+        self.sim = self._popen(["uqh_sitl.runner.process", "--autopilot", f"udpout:127.0.0.1:{self.sim_port}",
                                 "--scenario", self.scenario, "--speed", self.speed, "--seed", str(self.seed),
                                 *log, *self.extra_sim], f"sim-{self.n_sim}")
         return self.sim

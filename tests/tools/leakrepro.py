@@ -35,10 +35,10 @@ from autopilot.endpoint.storage import Storage  # noqa: E402
 from autopilot.mavlink.missionproto import Uploader  # noqa: E402
 from autopilot.params import Params  # noqa: E402
 from autopilot.mavlink.simlink import ID_ATT, ID_LPN, FastCodec, measurement_from_fields  # noqa: E402
-from uqh_sitl.plant import Plant  # noqa: E402
-from uqh_sitl.scenario import load_scenario  # noqa: E402
-from uqh_sitl.sensors import Sensors, Wind  # noqa: E402
-from uqh_sitl.vehicle import load_vehicle  # noqa: E402
+from uqh_sitl.model.plant import Plant  # noqa: E402
+from uqh_sitl.scenarios.scenario import load_scenario  # noqa: E402
+from uqh_sitl.world.sensors import Sensors, Wind  # noqa: E402
+from uqh_sitl.model.vehicle import load_vehicle  # noqa: E402
 
 from .harness import REPO, rss_kb  # noqa: E402
 

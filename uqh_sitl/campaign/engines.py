@@ -56,8 +56,8 @@ def batches(tasks, size: int) -> list:
 
 def warm_up() -> None:
     """Import the flight code and fly 0.1 s once, so the numba kernels are loaded."""
-    from ..run import run_scenario
-    from ..scenario import load_scenario
+    from ..runner.run import run_scenario
+    from ..scenarios.scenario import load_scenario
     scn = load_scenario("paper-1")
     scn.duration = 0.1
     run_scenario(scn)

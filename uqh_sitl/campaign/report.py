@@ -177,7 +177,7 @@ def plot_worst(flights, path: Path) -> None:
     cols = min(n, 2)
     fig, axes = plt.subplots((n + cols - 1) // cols, cols, figsize=(6.5 * cols, 5.5 * ((n + cols - 1) // cols)),
                              squeeze=False)
-    from ..judge import Zones
+    from ..evaluation.judge import Zones
     for ax, (r, scn, res) in zip(axes.flat, flights):
         zones = Zones(scn.obstacles, res.margin_m).union
         for p in (zones.geoms if hasattr(zones, "geoms") else [zones]):

@@ -1,4 +1,4 @@
-"""One task -> one row. The flight is `uqh-sitl run`'s: uqh_sitl.run.make_params and
+"""One task -> one row. The flight is `uqh-sitl run`'s: uqh_sitl.runner.run.make_params and
 run_scenario with the task's seed, and the figures are metrics.summarize's (summary.json),
 so a row equals what `uqh-sitl run` reports for the same flight. A task that raises
 becomes a row with `outcome` "error" and the exception in `error`."""
@@ -19,7 +19,7 @@ SUMMARY_COLUMNS = [
     ("xtrack_pred_rms_ekf_m", pa.float64()), ("xtrack_pred_rms_raw_m", pa.float64()),
     ("sim_time_s", pa.float64()), ("wall_time_s", pa.float64()),
 ]
-# the judge's figures (uqh_sitl.judge.Verdict), where the scenario's generator has a judge
+# the judge's figures (uqh_sitl.evaluation.judge.Verdict), where the scenario's generator has a judge
 JUDGE_COLUMNS = [
     ("passed", pa.bool_()), ("n_waypoints", pa.int64()), ("waypoints_passed", pa.int64()),
     ("all_waypoints_in_order", pa.bool_()), ("goal_reached", pa.bool_()),
@@ -48,7 +48,7 @@ def build_scenario(task):
     generator's, then the variant's wind and noise."""
     import yaml
 
-    from ..scenario import parse_scenario
+    from ..scenarios.scenario import parse_scenario
     from .generators import GENERATORS
     s = task["scenario"]
     if "generator" in s:
@@ -69,7 +69,7 @@ def build_scenario(task):
 
 def fly_task(task):
     """(Scenario, RunResult) of a task: the flight `uqh-sitl run --seed S --law L --param ...` flies."""
-    from ..run import make_params, run_scenario
+    from ..runner.run import make_params, run_scenario
     scn = build_scenario(task)
     params = make_params(overrides=task["params"], law=task["law"])
     return scn, run_scenario(scn, seed=task["seed"], params=params)
@@ -87,7 +87,7 @@ def run_task(task) -> dict:
            "law": task["law"], "speed_mps": task.get("speed"), **{k: float(v) for k, v in task["params"].items()},
            "error": None}
     try:
-        from ..metrics import summarize
+        from ..evaluation.metrics import summarize
         scn, res = fly_task(task)
         s = summarize(res)
         row["scenario"] = s["scenario"]
@@ -96,7 +96,7 @@ def run_task(task) -> dict:
         row["events"] = "\n".join(s["events"])
         row["cpu_time_s"] = res.cpu_time_s
         if task.get("judge"):
-            from ..judge import judge_run
+            from ..evaluation.judge import judge_run
             v = judge_run(res, **(task["judge"] if isinstance(task["judge"], dict) else {}))
             row.update(passed=v.passed, n_waypoints=len(v.waypoints) + 1,
                        waypoints_passed=v.n_passed_in_order + (1 if v.goal_reached else 0),

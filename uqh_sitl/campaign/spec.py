@@ -61,7 +61,7 @@ class Spec:
 
 
 def _law_names() -> list:
-    from ..run import LAW_NAMES
+    from ..runner.run import LAW_NAMES
     return list(LAW_NAMES.values())
 
 
@@ -129,7 +129,7 @@ def _seeds(v) -> list:
 
 def _scenario_file(path: Path, source: str) -> dict:
     """Read and validate one scenario file as `uqh-sitl run` loads it."""
-    from ..scenario import ScenarioError, load_scenario
+    from ..scenarios.scenario import ScenarioError, load_scenario
     try:
         scn = load_scenario(path)
     except ScenarioError as e:
@@ -139,7 +139,7 @@ def _scenario_file(path: Path, source: str) -> dict:
 
 
 def _scenarios(v, base: Path) -> list:
-    from ..scenario import bundled_scenario_names
+    from ..scenarios.scenario import bundled_scenario_names
     if v is None:
         raise SpecError("scenarios: missing (bundled names, files, globs or {generator: NAME})")
     items = v if isinstance(v, list) else [v]
@@ -209,7 +209,7 @@ def _laws(v) -> list:
 
 
 def _params(v) -> dict:
-    from ..run import make_params
+    from ..runner.run import make_params
     if v is None:
         return {}
     if not isinstance(v, dict):
@@ -219,7 +219,7 @@ def _params(v) -> dict:
         name = str(name).upper()
         if name == "GD_LAW":
             raise SpecError("params: GD_LAW is swept with laws:, not params:")
-        if name == "WPNAV_SPEED":   # uqh_sitl.run sets it from the scenario's speed
+        if name == "WPNAV_SPEED":   # uqh_sitl.runner.run sets it from the scenario's speed
             raise SpecError("params: WPNAV_SPEED is the scenario's speed: sweep it with speeds: [m/s, ...]")
         values = _range_values(vals, f"params: {name}")
         for x in values:
@@ -273,7 +273,7 @@ def _variants(v) -> list:
                     "gust_tau": float(wind.get("gust_tau", 2.0))}
         noise = var.get("noise")
         if noise == "paper":
-            from ..missions import NOISE
+            from ..missions.generate import NOISE
             noise = dict(NOISE)
         elif noise == "none":
             noise = {}

@@ -1,5 +1,5 @@
 """Seeded random multi-leg missions with obstacles on the legs, at the corners and
-between the legs (issue 8), for the judge in `uqh_sitl.judge`.
+between the legs (issue 8), for the judge in `uqh_sitl.evaluation.judge`.
 
 `random_mission(seed, noisy=False)` is a Scenario:
 
@@ -43,9 +43,9 @@ from shapely.geometry import Point
 
 from autopilot.common.geometry import is_simple_polygon
 
-from .judge import (Circle, Polygon, Zones, leg_segment_speeds, obstacle_distance_m, obstacle_geometry,
+from ..evaluation.judge import (Circle, Polygon, Zones, leg_segment_speeds, obstacle_distance_m, obstacle_geometry,
                     reference_route)
-from .scenario import Scenario, parse_scenario
+from ..scenarios.scenario import Scenario, parse_scenario
 
 log = logging.getLogger(__name__)
 
@@ -294,12 +294,12 @@ def judge_bounds(family: str = "multi") -> dict:
 
 def fly_mission(seed: int, noisy: bool = False, obstacles: bool = True, params: dict | None = None,
                 family: str = "multi"):
-    """Generate, fly (`uqh_sitl.run.run_scenario` with the same seed) and judge one
+    """Generate, fly (`uqh_sitl.runner.run.run_scenario` with the same seed) and judge one
     mission: (Scenario, MissionInfo, RunResult, Verdict). obstacles=False flies the same
     waypoints in an empty sky (the corners alone); params: autopilot parameters
     {NAME: value} other than the defaults; family: "multi" or "hard"."""
-    from .judge import judge_run
-    from .run import make_params, run_scenario
+    from ..evaluation.judge import judge_run
+    from ..runner.run import make_params, run_scenario
     scn, info = generate_mission(seed, noisy, family)
     if not obstacles:
         scn.obstacles = []

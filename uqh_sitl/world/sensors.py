@@ -26,7 +26,7 @@ class Sensors:
         self.noisy = any((self.sp, self.sv, self.sh, self.sa, self.sr))
 
     def measure(self, s, t: float) -> Measurement:
-        """s: plant state vector (see uqh_sitl.plant)."""
+        """s: plant state vector (see uqh_sitl.model.plant)."""
         return Measurement(t, *self.values(s.tolist()))
 
     def values(self, s) -> tuple:

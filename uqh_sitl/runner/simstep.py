@@ -15,8 +15,8 @@ from autopilot.mavlink import simlink
 from autopilot.mavlink.simlink import BATTERY_PERIOD_US, ID_ATT, ID_BATT, ID_HIL_SENSOR, ID_LPN, att_fields, \
     battery_fields, lpn_att_values, lpn_fields
 
-from .battery import Battery
-from .sensors import Imu, Sensors
+from ..model.battery import Battery
+from ..world.sensors import Imu, Sensors
 
 
 def exchange_period_us(exchange_hz: float) -> int:

@@ -203,11 +203,11 @@ def parse_scenario(data, name: str = "scenario", source: str = "") -> Scenario:
 
 
 def bundled_scenario_path(name: str) -> Path:
-    return Path(str(resources.files("uqh_sitl").joinpath(f"scenarios/{name}.yaml")))
+    return Path(str(resources.files("uqh_sitl.scenarios").joinpath(f"{name}.yaml")))
 
 
 def bundled_scenario_names() -> list[str]:
-    return sorted(p.name[:-5] for p in resources.files("uqh_sitl").joinpath("scenarios").iterdir()
+    return sorted(p.name[:-5] for p in resources.files("uqh_sitl.scenarios").iterdir()
                   if p.name.endswith(".yaml"))
 
 

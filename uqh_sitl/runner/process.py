@@ -25,13 +25,17 @@ from autopilot.mavlink.dialect import mav
 from autopilot.mavlink.simlink import ARMED, ID_ACT, FastCodec, PackCounter, lockstep_core
 from autopilot.mavlink.links import LinkError, UdpLink
 
-from .plant import Impact, Plant
-from .scenario import DEFAULT_HOME, ScenarioError, load_scenario
-from .sensors import Wind
+from ..model.plant import Impact, Plant
+from ..model.vehicle import load_vehicle
+from ..scenarios.scenario import DEFAULT_HOME, ScenarioError, load_scenario
+from ..world.obstacles import World
+from ..world.sensors import Wind
 from .simstep import SimSensors, exchange_period_us
-from .vehicle import load_vehicle
-from .world import World
 
+# the truth log (--log): one row per logged exchange step, ENU and SI units, the four motor
+# commands (0..1) and 1 while the body touches an obstacle (uqh_sitl.api.read_truth_log)
+TRUTH_COLUMNS = ("t", "x_east", "y_north", "z_up", "vx", "vy", "vz", "roll", "pitch", "yaw",
+                 "motor1", "motor2", "motor3", "motor4", "collided")
 SIM_SYSID = 200        # the simulator's own system id (not the vehicle's)
 RESEND_S = 0.2         # re-send period before the autopilot first answers, or once it is silent ...
 GONE_S = 1.0           # ... for this long
@@ -137,7 +141,7 @@ class Simulator:
         self.log = open(args.log, "w", buffering=1 << 16) if args.log else None
         self.log_every = max(1, int(round(exchange_hz / log_hz)))
         if self.log:
-            self.log.write("t,x_east,y_north,z_up,vx,vy,vz,roll,pitch,yaw,motor1,motor2,motor3,motor4,collided\n")
+            self.log.write(",".join(TRUTH_COLUMNS) + "\n")
         self.running = True
         self.collided = False
         self.crash = None         # the crash that ended the run (plant.Impact)

@@ -7,7 +7,7 @@ import random
 
 from autopilot.common.geometry import Circle, Polygon
 
-from .scenario import parse_scenario
+from ..scenarios.scenario import parse_scenario
 
 def random_field_scenario(seed):
     rng = random.Random(seed)

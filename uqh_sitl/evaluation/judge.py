@@ -10,7 +10,7 @@ Definitions (all lengths in metres, times in seconds):
 
 - clearance: distance from the vehicle's centre to an obstacle's true shape (a circle
   exactly, a polygon by shapely), 0 inside; a *collision* is clearance < the body
-  radius (0.2 m, as `uqh_sitl.world.World`).
+  radius (0.2 m, as `uqh_sitl.world.obstacles.World`).
 - safety zone: the obstacle grown by `margin` (Minkowski sum with a disk, shapely
   `buffer` with 8 segments per quarter circle: its vertices are on the exact zone's
   boundary, its chords inside it by at most R * (1 - cos(pi / 32)) for an arc of radius
@@ -83,7 +83,7 @@ from shapely.geometry.polygon import orient
 from shapely.ops import nearest_points, unary_union
 
 # The one import of the autopilot's obstacle types in the mission tools (the module is
-# moving to autopilot/common/geometry.py): uqh_sitl.missions takes them from here.
+# moving to autopilot/common/geometry.py): uqh_sitl.missions.generate takes them from here.
 from autopilot.common.geometry import Circle, Polygon  # noqa: F401  (re-exported)
 
 QUAD_SEGS = 8          # buffer segments per quarter circle
@@ -417,7 +417,7 @@ class FlightState:
 
     @classmethod
     def from_rows(cls, rows) -> "FlightState":
-        """From `uqh_sitl.run.RunResult.rows` (t, x, y, z, vx, vy, vz, roll, pitch, ...)."""
+        """From `uqh_sitl.runner.run.RunResult.rows` (t, x, y, z, vx, vy, vz, roll, pitch, ...)."""
         a = np.array([r[:9] for r in rows], dtype=float).reshape(-1, 9)
         return cls(t=a[:, 0], x=a[:, 1], y=a[:, 2], z=a[:, 3], vx=a[:, 4], vy=a[:, 5], vz=a[:, 6],
                    roll=a[:, 7], pitch=a[:, 8])
@@ -763,7 +763,7 @@ def judge(scn, xs, ys, zs=None, t=None, wp_radius=2.0, margin=5.0, speed=None, a
 
 
 def judge_run(res, **kw) -> Verdict:
-    """judge() on a `uqh_sitl.run.RunResult`: its true positions at every exchange step,
+    """judge() on a `uqh_sitl.runner.run.RunResult`: its true positions at every exchange step,
     heights interpolated from its 50 Hz rows, and the rows themselves (t, z, vx, vy, vz,
     roll, pitch) as the state for the ground, speed and tilt checks; the run's outcome
     only as a reason more to fail. The run's configured WPNAV_RADIUS, AVD_MARGIN,

@@ -54,7 +54,7 @@ DEFAULT_VEHICLE = "qball_x4"
 def load_vehicle(path: str | Path | None = None) -> VehicleParams:
     """Read a vehicle YAML; None means the bundled Qball-X4."""
     if path is None:
-        text = resources.files("uqh_sitl").joinpath(f"vehicles/{DEFAULT_VEHICLE}.yaml").read_text()
+        text = resources.files("uqh_sitl.model").joinpath(f"vehicles/{DEFAULT_VEHICLE}.yaml").read_text()
     else:
         text = Path(path).read_text()
     data = yaml.safe_load(text)

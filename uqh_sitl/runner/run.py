@@ -3,13 +3,13 @@
 The loop is the lockstep of docs/contract.md §3 without the transport: the flight
 stack answers sensor step k, the plant integrates that answer over one exchange
 period, and so on, so the result is the same as over UDP for the same seed. This is
-the one place outside the autopilot that composes the whole flight stack.
+the one module outside the autopilot that builds the whole flight stack, through the
+autopilot's own composition (autopilot/compose.py).
 """
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
 
 from autopilot.common.cli import Outcome
 from autopilot.common.events import ItemReached
@@ -17,62 +17,20 @@ from autopilot.common.frames import GeoOrigin
 from autopilot.common.geometry import Leg
 from autopilot.common.messages import AVOID, FlyLeg, Measurement
 from autopilot.common.modes import Mode
-from autopilot.flight import FlightStack
-from autopilot.mavlink.items import fence_to_obstacles, mission_to_enu, obstacles_fence_items, scenario_mission_items
+# the composition of the flight stack is the autopilot's (autopilot/compose.py); make_params
+# and LAW_NAMES are re-exported for the simulator's other modules, which never import it
+from autopilot.compose import LAW_NAMES, Params, flight_stack, law_name, make_params  # noqa: F401
+from autopilot.mavlink.items import obstacles_fence_items, scenario_mission_items
 from autopilot.mavlink.simlink import ID_ATT, ID_LPN, StepDecoder, lpn_att_values, wire_lpn_att_values, wire_pwm, \
     wire_step
-from autopilot.guidance.laws import LAW_NAMES
-from autopilot.params import Params
 
-from .plant import Plant
-from .scenario import Scenario
-from .sensors import Wind
+from ..model.plant import Plant
+from ..model.vehicle import VehicleParams, load_vehicle
+from ..scenarios.scenario import Scenario
+from ..world.obstacles import World
+from ..world.sensors import Wind
+from .result import RunResult
 from .simstep import LINK_INTERPRETED, LINK_OK, SimSensors, exchange_period_us, link_kernel
-from .vehicle import VehicleParams, load_vehicle
-from .world import World
-
-@dataclass
-class RunResult:
-    scenario: Scenario
-    rows: list                      # trajectory rows (report.COLUMNS), at log_hz
-    xs: list                        # true position at every exchange step
-    ys: list
-    outcome: Outcome = Outcome.TIMEOUT
-    reached_goal: bool = False
-    collided: bool = False
-    crash: object = None            # the crash (plant.Impact: where, when, how fast), or None
-    touchdown: object = None        # the last touch of the ground from the air (plant.Impact), or None
-    sim_time_s: float = 0.0
-    wall_time_s: float = 0.0
-    takeoff_t: float | None = None
-    landed_t: float | None = None
-    move_t: float | None = None     # first horizontal motion (> 0.5 m/s)
-    goal_t: float | None = None     # first time within 5 m of the goal
-    events: list = field(default_factory=list)
-    pred: list = field(default_factory=list)   # (t, eps_hat_ekf, eps_hat_raw) on the mission leg
-    truth_eps: list = field(default_factory=list)  # (t, eps) true, at the guidance rate
-    law: str = "paper"              # the guidance law flown (GD_LAW)
-    margin_m: float = 5.0           # the safety radius flown (AVD_MARGIN)
-    ts_s: float = 0.5               # the prediction horizon of Eq. 5 flown (GD_TS)
-    wp_radius_m: float = 2.0        # the default acceptance radius flown (WPNAV_RADIUS)
-    accel_mps2: float = 3.0         # the horizontal acceleration limit flown (WPNAV_ACCEL)
-    angle_max_deg: float = 35.0     # the tilt limit flown (ANGLE_MAX), for the judge
-    gap_m: float = 4.0              # corridors closed narrower than this (AVD_GAP), for the judge
-    cpu_time_s: float = 0.0         # process CPU time of the loop (a figure a loaded machine disturbs less)
-    battery: object = None          # the simulated pack at the end (uqh_sitl.battery.Battery)
-    rejected_steps: int = 0         # sensor steps the flight stack refused (values out of range)
-    predicted_steps: int = 0        # steps flown without a position (pos_valid False)
-
-
-def make_params(path: str | None = None, overrides: dict | None = None, law: str | None = None) -> Params:
-    """The autopilot's parameters for a run: a YAML file, then NAME=VALUE overrides, then
-    the guidance law by name. Raises ValueError (ParamError) naming the bad one."""
-    params = Params.from_yaml(path) if path else Params()
-    for k, v in (overrides or {}).items():
-        params.set(k, v)
-    if law:
-        params.set("GD_LAW", {v: k for k, v in LAW_NAMES.items()}[law])
-    return params
 
 
 def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
@@ -84,7 +42,7 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
     flight uses it (the steps without a position), which is the same flight for ~10 %
     less time per step (tests/test_simlink.py checks both against the link)."""
     vehicle = vehicle or load_vehicle()
-    params = params or Params()
+    params = params or make_params()
     if scn.speed:
         params.set("WPNAV_SPEED", scn.speed * 100.0)   # cm/s (ArduCopter units)
     plant = Plant(vehicle, physics_hz, x=scn.start[0], y=scn.start[1], z=0.0,
@@ -95,10 +53,9 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
     world = World(scn.obstacles, body_radius_m=vehicle.L_m)
     # mission and fence pass through the MAVLink items, as over the link
     origin = GeoOrigin(*scn.home)
-    fs = FlightStack(params, obstacles=fence_to_obstacles(obstacles_fence_items(scn.obstacles, origin), origin)[0],
-                     mission=mission_to_enu(scenario_mission_items(scn, origin), origin))
+    fs = flight_stack(params, obstacles_fence_items(scn.obstacles, origin), scenario_mission_items(scn, origin), origin)
     fc = fs.follower.cfg      # the settings as flown, in SI units (the stage's typed config)
-    res = RunResult(scn, [], [], [], law=LAW_NAMES.get(params["GD_LAW"], "?"),
+    res = RunResult(scn, [], [], [], law=law_name(params["GD_LAW"]),
                     margin_m=fs.zones_margin_m, ts_s=fc.ts_s, wp_radius_m=fc.radius_m,
                     accel_mps2=fc.accel_mps2, angle_max_deg=params["ANGLE_MAX"] / 100.0,
                     gap_m=params["AVD_GAP"])

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .world import World
+from ..world.obstacles import World
 
 
 def path_xtrack(path, xs, ys):
