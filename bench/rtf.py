@@ -24,8 +24,12 @@ ROOT = os.path.dirname(HERE)
 
 LOOP = r"""
 import inspect, json, sys, time
-from uqh_sitl.runner.run import run_scenario
-from uqh_sitl.scenarios.scenario import load_scenario
+try:
+    from uqh_sitl.runner.run import run_scenario
+    from uqh_sitl.scenarios.scenario import load_scenario
+except ImportError:              # --against a tree from before uqh_sitl's folders (issue 14)
+    from uqh_sitl.run import run_scenario
+    from uqh_sitl.scenario import load_scenario
 scn = load_scenario("paper-2")
 kw = {"imu_every_step": True} if sys.argv[2] == "imu" else {}
 if kw and "imu_every_step" not in inspect.signature(run_scenario).parameters:
