@@ -17,7 +17,7 @@ from autopilot.common.messages import ControlStatus, Measurement
 from autopilot.common.modes import Mode
 from autopilot.navigation.failsafe import CRASH_CHECK_TRIGGER_S, FailsafeConfig, Failsafes, thrust_axis_error_cos
 from autopilot.navigation.navigator import Navigator
-from uqh_sitl import plant as plant_mod
+from uqh_sitl.model import plant as plant_mod
 from uqh_sitl.model.plant import CRASH_TILT_DEG, CRASH_VH_MPS, CRASH_VZ_MPS, NHIT, NX, Impact, Plant, is_crash
 from uqh_sitl.runner.process import crash_line, parse_crash_line
 from uqh_sitl.scenarios.scenario import ScenarioError, load_scenario, parse_scenario
