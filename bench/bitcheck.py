@@ -22,9 +22,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from uqh_sitl.missions import fly_mission  # noqa: E402
-from uqh_sitl.run import make_params, run_scenario  # noqa: E402
-from uqh_sitl.scenario import bundled_scenario_path, load_scenario  # noqa: E402
+try:
+    from uqh_sitl.missions.generate import fly_mission  # noqa: E402
+    from uqh_sitl.runner.run import make_params, run_scenario  # noqa: E402
+    from uqh_sitl.scenarios.scenario import bundled_scenario_path, load_scenario  # noqa: E402
+except ImportError:                 # a tree from before uqh_sitl's folders (issue 14)
+    from uqh_sitl.missions import fly_mission  # noqa: E402
+    from uqh_sitl.run import make_params, run_scenario  # noqa: E402
+    from uqh_sitl.scenario import bundled_scenario_path, load_scenario  # noqa: E402
 
 
 def _paper(name, overrides=None):
