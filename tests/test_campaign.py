@@ -231,8 +231,9 @@ def test_local_pool_workers_run_numpy_on_one_thread():
             seen = pool.map(_blas_threads, range(4))
         with ctx.Pool(1) as pool:             # the same pool without the limit
             plain = pool.map(_blas_threads, range(1))
-    assert all(t == [1] for t in seen), seen
-    assert plain[0] != [1], "the check would pass without the initializer"
+    # (numpy's and, once filterpy has loaded it, scipy's BLAS: every one on one thread)
+    assert all(t and set(t) == {1} for t in seen), seen
+    assert max(plain[0]) > 1, "the check would pass without the initializer"
 
 
 def test_a_campaign_interrupted_then_killed_resumes_with_each_run_once(tmp_path):

@@ -44,7 +44,7 @@ def test_fly_paper_1_at_max_speed(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["outcome"] == "goal_reached" and s["reached_goal"] and not s["collided"]
     assert s["min_clearance_m"] >= 4.0 and s["xtrack_rms_last50_m"] <= 0.05
-    for f in ("trajectory.csv", "path.png", "xtrack.png", "flight.tlog"):
+    for f in ("trajectory.csv", "path.png", "xtrack.png", "height.png", "flight.tlog"):
         assert (out / f).stat().st_size > 1000, f
     # mavlogdump reads the tlog
     dump = subprocess.run([sys.executable, "-m", "pymavlink.tools.mavlogdump", "--types", "HEARTBEAT,STATUSTEXT",

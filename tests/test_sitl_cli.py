@@ -34,7 +34,7 @@ def test_run_writes_the_report_folder(tmp_path):
     assert rows[0] == ["t", "x_east", "y_north", "z_up", "vx", "vy", "vz", "roll", "pitch", "yaw",
                        "xtrack", "xtrack_est", "mode", "motor1", "motor2", "motor3", "motor4"]
     assert len(rows) > 1000
-    for name in ("path.png", "xtrack.png"):
+    for name in ("path.png", "xtrack.png", "height.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(out.glob(".*tmp*"))
 

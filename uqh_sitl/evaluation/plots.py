@@ -1,5 +1,6 @@
-"""The report's pictures (docs/contract.md §7): path.png (the paper's Fig. 6/8) and
-xtrack.png (Fig. 7/9), from trajectory columns."""
+"""The report's pictures (docs/contract.md §7): path.png (the paper's Fig. 6/8),
+xtrack.png (Fig. 7/9) and height.png (a 3-D mission's height and speed against each
+waypoint's altitude and leg speed), from trajectory columns."""
 from __future__ import annotations
 
 import math
@@ -68,3 +69,45 @@ def plot_report(scn, a, out: Path, margin: float = 5.0, Ts: float = 1.0, crash: 
     fig.savefig(out / ".xtrack.png.tmp.png", dpi=110)
     plt.close(fig)
     os.replace(out / ".xtrack.png.tmp.png", out / "xtrack.png")
+    plot_height(scn, a, out, crash)
+
+
+def plot_height(scn, a, out: Path, crash: dict | None = None) -> None:
+    """height.png: the height flown against time, each waypoint's altitude (+-1 m, the
+    judge's tolerance) where the vehicle came closest to it, and the horizontal speed
+    against the speed of the leg being flown (the leg whose waypoint is next)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    sx = ax.twinx()
+    if len(a):
+        t, x, y, z = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
+        ax.plot(t, z, "b-", lw=1.4, label="Height flown")
+        sx.plot(t, np.hypot(a[:, 4], a[:, 5]), color="0.55", lw=0.9, label="Horizontal speed")
+        k0 = 0
+        for i, p in enumerate(scn.path[1:], 1):
+            d = np.hypot(x[k0:] - p[0], y[k0:] - p[1])
+            near = np.nonzero(d <= 2.0)[0]      # the pass (within 2 m), not the landing on the goal
+            k = k0 + int(near[0] if len(near) else np.argmin(d))
+            ax.errorbar(t[k], scn.waypoint_alt(i), yerr=1.0, fmt="o", color="green", ms=4, capsize=3,
+                        label="Waypoint altitude (+-1 m)" if i == 1 else None)
+            ax.annotate(str(i), (t[k], scn.waypoint_alt(i)), textcoords="offset points", xytext=(3, 4), fontsize=7)
+            sx.hlines(scn.waypoint_speed(i), t[k0], t[k], colors="tab:purple", linestyles="dotted", lw=1.0,
+                      label="Leg speed" if i == 1 else None)
+            k0 = k
+        if crash:
+            ax.plot(crash["t_s"], 0.0, "kX", ms=11, mec="yellow", label="Crash")
+    ax.set_xlabel("Time (s)")
+    ax.set_ylabel("Height above home (m)")
+    sx.set_ylabel("Horizontal speed (m/s)")
+    ax.set_title(f"{scn.name}: height and speed")
+    ax.grid(True, alpha=0.3)
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = sx.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(out / ".height.png.tmp.png", dpi=110)
+    plt.close(fig)
+    os.replace(out / ".height.png.tmp.png", out / "height.png")
