@@ -10,7 +10,7 @@ after every change, so all are live-settable.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import yaml
@@ -19,14 +19,42 @@ from .control.airframe import QBALL_X4
 from .guidance.laws import LAW_L1, LAW_NAMES, LAW_PAPER, LAW_PROP  # noqa: F401 (re-exported)
 
 
+# MAVLink parameter types and what each can hold (ArduPilot's AP_Int8/16/32, AP_Float)
+TYPE_LIMITS = {"INT8": (-128, 127), "INT16": (-32768, 32767), "INT32": (-2 ** 31, 2 ** 31 - 1),
+               "REAL32": (-3.4028234663852886e38, 3.4028234663852886e38)}
+
+
 @dataclass(frozen=True)
 class ParamSpec:
+    """One parameter. [lo, hi] is the documented range. uqh's own parameters refuse a
+    value outside it; ArduCopter's (`arducopter`) store it with a warning, as
+    ArduCopter does, and refuse only outside [safe_lo, safe_hi]: what uqh knows to be
+    unsafe or meaningless in flight (None: the type's limits). `acts` False: stored,
+    served and persisted only (hardware uqh does not simulate)."""
     name: str
     default: float
     kind: type  # int or float
     desc: str
     lo: float = -math.inf
     hi: float = math.inf
+    ptype: str = ""         # MAVLink type name; "" is INT32 for int, REAL32 for float
+    safe_lo: float | None = None
+    safe_hi: float | None = None
+    acts: bool = True
+    readonly: bool = False
+    arducopter: bool = False
+
+    @property
+    def mav_type(self) -> str:
+        return self.ptype or ("INT32" if self.kind is int else "REAL32")
+
+    @property
+    def safe(self) -> tuple[float, float]:
+        """The bounds outside which a set is refused."""
+        if not self.arducopter:
+            return self.lo, self.hi
+        tlo, thi = TYPE_LIMITS[self.mav_type]
+        return (tlo if self.safe_lo is None else self.safe_lo), (thi if self.safe_hi is None else self.safe_hi)
 
 
 _SPECS = [
@@ -215,7 +243,253 @@ _nav_named = {s.name: s for s in _NAV_SPECS}
 _SPECS = [_nav_named.get(s.name, s) for s in _SPECS] + \
     [s for s in _NAV_SPECS if s.name not in {t.name for t in _SPECS}]
 
+
+# -- ArduCopter's parameters (issue 18): names, MAVLink types, units, documented ranges
+# and defaults as ArduCopter 4.x declares them (ArduCopter/Parameters.cpp, AP_Motors,
+# AC_AttitudeControl, AC_PosControl, AC_WPNav, AC_Loiter, RC_Channel, AP_Arming,
+# AP_SerialManager, GCS_MAVLink, AP_InertialSensor, AP_Compass). docs/contract.md §4.4
+# lists each with "acts" or "stored".
+
+
+def _ac(name, default, ptype, desc, lo=None, hi=None, safe=(None, None), acts=False, readonly=False):
+    kind = float if ptype == "REAL32" else int
+    tlo, thi = TYPE_LIMITS[ptype]
+    return ParamSpec(name, kind(default), kind, desc, tlo if lo is None else lo, thi if hi is None else hi,
+                     ptype, safe[0], safe[1], acts, readonly, True)
+
+
+_STORED = " (stored: no such hardware or pilot input in uqh)"
+_AC_SPECS = [
+    # motors (AP_MotorsMulticopter): uqh's mixer is Eq. 2-3's (VEH_*), these are stored
+    _ac("MOT_SPIN_MIN", 0.15, "REAL32", "thrust starts at this fraction of the output range" + _STORED, 0.0, 0.3),
+    _ac("MOT_SPIN_ARM", 0.10, "REAL32", "motors spin when armed at this fraction of the output range" + _STORED,
+        0.0, 0.2),
+    _ac("MOT_SPIN_MAX", 0.95, "REAL32", "thrust saturates at this fraction of the output range" + _STORED, 0.9, 1.0),
+    _ac("MOT_THST_EXPO", 0.65, "REAL32", "thrust curve exponent (0 linear, 1 second order)" + _STORED, -1.0, 1.0),
+    _ac("MOT_THST_HOVER", 0.35, "REAL32", "hover thrust, fraction of full" + _STORED, 0.125, 0.6875),
+    _ac("MOT_HOVER_LEARN", 2, "INT8", "hover thrust learning: 0 off, 1 learn, 2 learn and save" + _STORED, 0, 2),
+    _ac("MOT_PWM_TYPE", 0, "INT8", "output type: 0 PWM, 1 OneShot, 2 OneShot125, 3 brushed, 4-7 DShot" + _STORED,
+        0, 8),
+    _ac("MOT_PWM_MIN", 1000, "INT16", "minimum motor PWM (us)" + _STORED, 0, 2000),
+    _ac("MOT_PWM_MAX", 2000, "INT16", "maximum motor PWM (us)" + _STORED, 0, 2000),
+    _ac("MOT_YAW_HEADROOM", 200, "INT16", "PWM kept for yaw control (us)" + _STORED, 0, 500),
+    _ac("MOT_SPOOL_TIME", 0.5, "REAL32", "spool-up time from zero to min throttle (s)" + _STORED, 0.0, 2.0),
+    _ac("MOT_SPOOL_TIM_DN", 0.0, "REAL32", "spool-down time (s; 0: MOT_SPOOL_TIME)" + _STORED, 0.0, 2.0),
+    _ac("MOT_SAFE_DISARM", 0, "INT8", "1: no PWM output while disarmed" + _STORED, 0, 1),
+    _ac("MOT_SAFE_TIME", 1.0, "REAL32", "time to enable/disable PWM output on arming (s)" + _STORED, 0.0, 5.0),
+    _ac("MOT_SLEW_UP_TIME", 0.0, "REAL32", "output slew time, increasing (s)" + _STORED, 0.0, 0.5),
+    _ac("MOT_SLEW_DN_TIME", 0.0, "REAL32", "output slew time, decreasing (s)" + _STORED, 0.0, 0.5),
+    _ac("MOT_BAT_VOLT_MAX", 0.0, "REAL32", "battery compensation maximum voltage (V; 0 off)" + _STORED, 0.0, 35.0),
+    _ac("MOT_BAT_VOLT_MIN", 0.0, "REAL32", "battery compensation minimum voltage (V; 0 off)" + _STORED, 0.0, 35.0),
+    _ac("MOT_BAT_CURR_MAX", 0.0, "REAL32", "current limit (A; 0 off)" + _STORED, 0.0, 200.0),
+    _ac("MOT_BAT_CURR_TC", 5.0, "REAL32", "current limit time constant (s)" + _STORED, 0.0, 10.0),
+    _ac("MOT_BAT_IDX", 0, "INT8", "battery monitor used for compensation" + _STORED, 0, 1),
+    _ac("MOT_BOOST_SCALE", 0.0, "REAL32", "booster motor output scale" + _STORED, 0.0, 5.0),
+    # attitude controller (AC_AttitudeControl_Multi): uqh's is the paper's fuzzy PD
+    # (YAW_/PIT_/ROL_*, in N m/rad), not these; ANGLE_MAX is served above and acts
+    _ac("ATC_ANG_RLL_P", 4.5, "REAL32", "roll angle P (1/s)" + _STORED, 3.0, 12.0),
+    _ac("ATC_ANG_PIT_P", 4.5, "REAL32", "pitch angle P (1/s)" + _STORED, 3.0, 12.0),
+    _ac("ATC_ANG_YAW_P", 4.5, "REAL32", "yaw angle P (1/s)" + _STORED, 3.0, 12.0),
+    _ac("ATC_ANG_LIM_TC", 1.0, "REAL32", "angle limit time constant (s)" + _STORED, 0.5, 10.0),
+    _ac("ATC_ANGLE_BOOST", 1, "INT8", "throttle boost when leaning" + _STORED, 0, 1),
+    _ac("ATC_ACCEL_R_MAX", 110000.0, "REAL32", "roll acceleration limit (cdeg/s/s)" + _STORED, 0.0, 180000.0),
+    _ac("ATC_ACCEL_P_MAX", 110000.0, "REAL32", "pitch acceleration limit (cdeg/s/s)" + _STORED, 0.0, 180000.0),
+    _ac("ATC_ACCEL_Y_MAX", 27000.0, "REAL32", "yaw acceleration limit (cdeg/s/s)" + _STORED, 0.0, 72000.0),
+    _ac("ATC_RATE_FF_ENAB", 1, "INT8", "rate feed-forward on" + _STORED, 0, 1),
+    _ac("ATC_RATE_R_MAX", 0.0, "REAL32", "roll rate limit (deg/s; 0 off)" + _STORED, 0.0, 1080.0),
+    _ac("ATC_RATE_P_MAX", 0.0, "REAL32", "pitch rate limit (deg/s; 0 off)" + _STORED, 0.0, 1080.0),
+    _ac("ATC_RATE_Y_MAX", 0.0, "REAL32", "yaw rate limit (deg/s; 0 off)" + _STORED, 0.0, 1080.0),
+    _ac("ATC_SLEW_YAW", 6000.0, "REAL32", "yaw target slew rate (cdeg/s)" + _STORED, 500.0, 18000.0),
+    _ac("ATC_INPUT_TC", 0.15, "REAL32", "attitude input time constant (s)" + _STORED, 0.0, 1.0),
+    _ac("ATC_THR_MIX_MIN", 0.1, "REAL32", "throttle vs attitude priority, minimum" + _STORED, 0.1, 0.25),
+    _ac("ATC_THR_MIX_MAX", 0.5, "REAL32", "throttle vs attitude priority, maximum" + _STORED, 0.5, 0.9),
+    _ac("ATC_THR_MIX_MAN", 0.1, "REAL32", "throttle vs attitude priority, manual" + _STORED, 0.1, 0.9),
+]
+for _ax, _p, _i, _d in (("RLL", 0.135, 0.135, 0.0036), ("PIT", 0.135, 0.135, 0.0036), ("YAW", 0.18, 0.018, 0.0)):
+    _AC_SPECS += [
+        _ac(f"ATC_RAT_{_ax}_P", _p, "REAL32", f"{_ax} rate P" + _STORED, 0.0, 0.5 if _ax != "YAW" else 2.5),
+        _ac(f"ATC_RAT_{_ax}_I", _i, "REAL32", f"{_ax} rate I" + _STORED, 0.0, 2.0 if _ax != "YAW" else 1.0),
+        _ac(f"ATC_RAT_{_ax}_D", _d, "REAL32", f"{_ax} rate D" + _STORED, 0.0, 0.05 if _ax != "YAW" else 0.02),
+        _ac(f"ATC_RAT_{_ax}_IMAX", 0.5, "REAL32", f"{_ax} rate integrator limit" + _STORED, 0.0, 1.0),
+        _ac(f"ATC_RAT_{_ax}_FF", 0.0, "REAL32", f"{_ax} rate feed-forward" + _STORED, 0.0, 0.5),
+        _ac(f"ATC_RAT_{_ax}_FLTT", 20.0 if _ax != "YAW" else 20.0, "REAL32", f"{_ax} target filter (Hz)" + _STORED,
+            0.0, 100.0),
+        _ac(f"ATC_RAT_{_ax}_FLTE", 0.0 if _ax != "YAW" else 2.5, "REAL32", f"{_ax} error filter (Hz)" + _STORED,
+            0.0, 100.0),
+        _ac(f"ATC_RAT_{_ax}_FLTD", 20.0 if _ax != "YAW" else 0.0, "REAL32", f"{_ax} derivative filter (Hz)" + _STORED,
+            0.0, 100.0),
+    ]
+_AC_SPECS += [
+    # position controller (AC_PosControl): PSC_POSXY_P, PSC_VELXY_P and _I are uqh's
+    # POS_KP, VEL_KP and VEL_KI under ArduCopter's names (ALIASES below); the vertical
+    # loop is the paper's height PID (HGT_*, in N/m), so PSC_*Z_* are stored
+    _ac("PSC_POSZ_P", 1.0, "REAL32", "altitude P (1/s)" + _STORED, 1.0, 3.0),
+    _ac("PSC_VELZ_P", 5.0, "REAL32", "climb rate P (1/s)" + _STORED, 1.0, 8.0),
+    _ac("PSC_VELZ_I", 0.0, "REAL32", "climb rate I" + _STORED, 0.0, 10.0),
+    _ac("PSC_VELZ_IMAX", 1000.0, "REAL32", "climb rate integrator limit" + _STORED, 1.0, 8000.0),
+    _ac("PSC_ACCZ_P", 0.5, "REAL32", "vertical acceleration P" + _STORED, 0.2, 1.5),
+    _ac("PSC_ACCZ_I", 1.0, "REAL32", "vertical acceleration I" + _STORED, 0.0, 3.0),
+    _ac("PSC_ACCZ_D", 0.0, "REAL32", "vertical acceleration D" + _STORED, 0.0, 0.4),
+    _ac("PSC_ACCZ_IMAX", 800.0, "REAL32", "vertical acceleration integrator limit" + _STORED, 0.0, 1000.0),
+    _ac("PSC_VELXY_D", 0.5, "REAL32", "horizontal velocity D" + _STORED, 0.0, 1.0),
+    _ac("PSC_VELXY_IMAX", 1000.0, "REAL32", "horizontal velocity integrator limit (cm/s/s)" + _STORED, 0.0, 4500.0),
+    _ac("PSC_ANGLE_MAX", 0.0, "REAL32", "position controller lean limit (deg; 0: ANGLE_MAX)" + _STORED, 0.0, 45.0),
+    _ac("PSC_JERK_XY", 5.0, "REAL32", "horizontal jerk limit (m/s/s/s)" + _STORED, 1.0, 20.0),
+    _ac("PSC_JERK_Z", 5.0, "REAL32", "vertical jerk limit (m/s/s/s)" + _STORED, 5.0, 50.0),
+    # waypoint navigation (AC_WPNav): SPEED, RADIUS, ACCEL, SPEED_UP, SPEED_DN, ACCEL_Z act (above)
+    _ac("WPNAV_RFND_USE", 1, "INT8", "missions use a rangefinder for terrain following" + _STORED, 0, 1),
+    _ac("WPNAV_JERK", 1.0, "REAL32", "horizontal jerk on missions (m/s/s/s)" + _STORED, 1.0, 20.0),
+    _ac("WPNAV_TER_MARGIN", 10.0, "REAL32", "terrain following altitude margin (m)" + _STORED, 0.1, 100.0),
+    _ac("WPNAV_ACCEL_C", 0.0, "REAL32", "cornering acceleration (cm/s/s; 0: 2 x WPNAV_ACCEL)" + _STORED, 0.0, 500.0),
+    # LOITER (AC_Loiter): uqh has no LOITER mode yet
+    _ac("LOIT_ANG_MAX", 0.0, "REAL32", "loiter pilot lean limit (deg; 0: 2/3 of ANGLE_MAX)" + _STORED, 0.0, 45.0),
+    _ac("LOIT_SPEED", 1250.0, "REAL32", "loiter horizontal speed limit (cm/s)" + _STORED, 20.0, 3500.0),
+    _ac("LOIT_ACC_MAX", 500.0, "REAL32", "loiter correction acceleration (cm/s/s)" + _STORED, 100.0, 981.0),
+    _ac("LOIT_BRK_ACCEL", 250.0, "REAL32", "loiter braking acceleration (cm/s/s)" + _STORED, 25.0, 250.0),
+    _ac("LOIT_BRK_JERK", 500.0, "REAL32", "loiter braking jerk (cm/s/s/s)" + _STORED, 500.0, 5000.0),
+    _ac("LOIT_BRK_DELAY", 1.0, "REAL32", "loiter brake start delay (s)" + _STORED, 0.0, 2.0),
+    # pilot (ArduCopter/Parameters.cpp): no RC pilot in uqh
+    _ac("PILOT_SPEED_UP", 250, "INT16", "pilot climb rate limit (cm/s)" + _STORED, 50, 500),
+    _ac("PILOT_SPEED_DN", 0, "INT16", "pilot descent rate limit (cm/s; 0: PILOT_SPEED_UP)" + _STORED, 0, 500),
+    _ac("PILOT_ACCEL_Z", 250, "INT16", "pilot vertical acceleration (cm/s/s)" + _STORED, 50, 500),
+    _ac("PILOT_THR_FILT", 0.0, "REAL32", "throttle filter (Hz; 0 off)" + _STORED, 0.0, 10.0),
+    _ac("PILOT_TKOFF_ALT", 0.0, "REAL32", "pilot take-off altitude (cm)" + _STORED, 0.0, 1000.0),
+    _ac("PILOT_THR_BHV", 0, "INT16", "throttle behaviour bitmask" + _STORED, 0, 7),
+    _ac("PILOT_Y_RATE", 202.5, "REAL32", "pilot yaw rate (deg/s)" + _STORED, 1.0, 500.0),
+    _ac("PILOT_Y_EXPO", 0.0, "REAL32", "pilot yaw expo" + _STORED, -0.5, 1.0),
+    _ac("PILOT_Y_RATE_TC", 0.0, "REAL32", "pilot yaw rate time constant (s)" + _STORED, 0.0, 1.0),
+    # RC input mapping and flight-mode switch
+    _ac("RCMAP_ROLL", 1, "INT8", "roll input channel" + _STORED, 1, 16),
+    _ac("RCMAP_PITCH", 2, "INT8", "pitch input channel" + _STORED, 1, 16),
+    _ac("RCMAP_THROTTLE", 3, "INT8", "throttle input channel" + _STORED, 1, 16),
+    _ac("RCMAP_YAW", 4, "INT8", "yaw input channel" + _STORED, 1, 16),
+    _ac("FLTMODE_CH", 5, "INT8", "flight-mode switch channel (0 none)" + _STORED, 0, 16),
+]
+_AC_SPECS += [_ac(f"FLTMODE{_n}", 0, "INT8", f"flight mode of switch position {_n} (0 STABILIZE)" + _STORED, 0, 29)
+              for _n in range(1, 7)]
+for _ch in range(1, 17):
+    _AC_SPECS += [_ac(f"RC{_ch}_MIN", 1100, "INT16", f"RC{_ch} minimum PWM (us)" + _STORED, 800, 2200),
+                  _ac(f"RC{_ch}_TRIM", 1500, "INT16", f"RC{_ch} trim PWM (us)" + _STORED, 800, 2200),
+                  _ac(f"RC{_ch}_MAX", 1900, "INT16", f"RC{_ch} maximum PWM (us)" + _STORED, 800, 2200),
+                  _ac(f"RC{_ch}_REVERSED", 0, "INT8", f"RC{_ch} reversed" + _STORED, 0, 1),
+                  _ac(f"RC{_ch}_DZ", 0, "INT16", f"RC{_ch} dead zone (us)" + _STORED, 0, 200)]
+_AC_SPECS += [
+    # arming (AP_Arming): uqh's pre-arm checks always run (navigation/prearm.py)
+    _ac("ARMING_CHECK", 1, "INT32", "pre-arm checks bitmask (1 all)" + _STORED, 0, 2 ** 31 - 1),
+    _ac("ARMING_ACCTHRESH", 0.75, "REAL32", "accelerometer consistency threshold (m/s/s)" + _STORED, 0.25, 3.0),
+    _ac("ARMING_RUDDER", 2, "INT8", "arm with rudder: 0 no, 1 arm, 2 arm and disarm" + _STORED, 0, 2),
+    _ac("ARMING_MIS_ITEMS", 0, "INT32", "required mission items bitmask" + _STORED),
+    _ac("ARMING_OPTIONS", 0, "INT32", "arming options bitmask" + _STORED),
+]
+# serial ports (AP_SerialManager): uqh's links are the --gcs/--sim URLs
+_SERIAL = {0: (2, 115), 1: (2, 57), 2: (2, 57), 3: (5, 38), 4: (5, 38), 5: (-1, 57), 6: (-1, 57), 7: (-1, 57)}
+for _n, (_proto, _baud) in _SERIAL.items():
+    _AC_SPECS += [_ac(f"SERIAL{_n}_PROTOCOL", _proto, "INT8", f"serial {_n} protocol (2 MAVLink 2, 5 GPS, -1 none)"
+                      + _STORED, -1, 50),
+                  _ac(f"SERIAL{_n}_BAUD", _baud, "INT32", f"serial {_n} baud rate (kbaud code, 115 = 115200)" + _STORED),
+                  _ac(f"SERIAL{_n}_OPTIONS", 0, "INT16", f"serial {_n} options bitmask" + _STORED, 0, 8191)]
+# sensor calibration (AP_InertialSensor, AP_Compass): the simulated sensors are ideal.
+# INS_ACCOFFS_* default to 0.001, not ArduCopter's 0, so that QGroundControl does not
+# take the accelerometer for uncalibrated (docs/clients.md)
+for _ax in "XYZ":
+    _AC_SPECS += [_ac(f"INS_ACCOFFS_{_ax}", 0.001, "REAL32", "accelerometer offset (m/s/s)" + _STORED, -3.5, 3.5),
+                  _ac(f"INS_ACCSCAL_{_ax}", 1.0, "REAL32", "accelerometer scale" + _STORED, 0.8, 1.2),
+                  _ac(f"INS_GYROFFS_{_ax}", 0.0, "REAL32", "gyro offset (rad/s)" + _STORED),
+                  _ac(f"COMPASS_OFS_{_ax}", 0.0, "REAL32", "compass offset (mGauss)" + _STORED, -400.0, 400.0),
+                  _ac(f"COMPASS_DIA_{_ax}", 1.0, "REAL32", "compass soft-iron diagonal" + _STORED, 0.8, 1.2)]
+_AC_SPECS += [
+    _ac("COMPASS_ENABLE", 1, "INT8", "compass on" + _STORED, 0, 1),
+    _ac("COMPASS_USE", 1, "INT8", "first compass used for yaw" + _STORED, 0, 1),
+    _ac("COMPASS_LEARN", 0, "INT8", "compass offset learning" + _STORED, 0, 3),
+    _ac("COMPASS_DEC", 0.0, "REAL32", "magnetic declination (rad)" + _STORED, -math.pi, math.pi),
+    _ac("COMPASS_DEV_ID", 0, "INT32", "first compass device id; read-only (no compass is simulated)",
+        readonly=True),
+    _ac("COMPASS_DEV_ID2", 0, "INT32", "second compass device id; read-only", readonly=True),
+    _ac("COMPASS_DEV_ID3", 0, "INT32", "third compass device id; read-only", readonly=True),
+    _ac("BATT_MONITOR", 4, "INT8", "battery monitor type (4 analog voltage and current)" + _STORED, 0, 30),
+]
+
+# ArduCopter's parameters that uqh already served (above) and that act: their MAVLink
+# type, ArduCopter's documented range where it differs from uqh's old one, and the
+# bounds beyond which uqh refuses a set (None: the type's limits). Enumerations uqh
+# acts on (failsafe actions, AVOID_BEHAVE) and identities are refused outside their
+# values; rates, speeds and distances must be positive and finite-sized.
+_AC_ACTING = {
+    "WPNAV_SPEED": ("REAL32", (10.0, 2000.0), (1.0, 10000.0)),
+    "WPNAV_RADIUS": ("REAL32", None, (1.0, 100000.0)),
+    "WPNAV_ACCEL": ("REAL32", None, (1.0, 2000.0)),
+    "WPNAV_SPEED_UP": ("REAL32", None, (1.0, 10000.0)),
+    "WPNAV_SPEED_DN": ("REAL32", None, (1.0, 10000.0)),
+    "WPNAV_ACCEL_Z": ("REAL32", (50.0, 500.0), (1.0, 2000.0)),
+    "LAND_SPEED": ("INT16", None, (1, 5000)),
+    "RTL_ALT": ("INT32", None, (0, 1000000)),
+    "ANGLE_MAX": ("INT16", None, (100, 8500)),
+    "SYSID_THISMAV": ("INT16", None, (1, 255)),
+    "SYSID_MYGCS": ("INT16", None, (1, 255)),
+    "BATT_CAPACITY": ("INT32", None, (1, None)),
+    "BATT_LOW_VOLT": ("REAL32", None, (0.0, 1000.0)),
+    "BATT_LOW_MAH": ("REAL32", None, (0.0, 1e9)),
+    "BATT_CRT_VOLT": ("REAL32", None, (0.0, 1000.0)),
+    "BATT_CRT_MAH": ("REAL32", None, (0.0, 1e9)),
+    "BATT_FS_LOW_ACT": ("INT8", None, (0, 7)),
+    "BATT_FS_CRT_ACT": ("INT8", None, (0, 7)),
+    "BATT_LOW_TIMER": ("INT32", None, (0, None)),
+    "FS_GCS_ENABLE": ("INT8", None, (0, 7)),
+    "FS_GCS_TIMEOUT": ("REAL32", None, (0.1, 1e6)),
+    "FS_OPTIONS": ("INT32", None, (0, None)),
+    "FS_EKF_ACTION": ("INT8", None, (0, 3)),
+    "FS_EKF_THRESH": ("REAL32", None, (0.0, 1e6)),
+    "FS_CRASH_CHECK": ("INT8", None, (0, 1)),
+    "FENCE_ENABLE": ("INT8", None, (0, 1)),
+    "FENCE_TYPE": ("INT8", None, (0, 127)),
+    "FENCE_ACTION": ("INT8", None, (0, 5)),
+    "FENCE_ALT_MAX": ("REAL32", None, (0.1, 1e5)),
+    "FENCE_RADIUS": ("REAL32", None, (0.1, 1e7)),
+    "FENCE_MARGIN": ("REAL32", None, (0.0, 1000.0)),
+    "DISARM_DELAY": ("INT8", None, (0, 127)),
+    "RTL_ALT_FINAL": ("INT16", None, (0, None)),
+    "RTL_CLIMB_MIN": ("INT16", None, (0, None)),
+    "RTL_SPEED": ("INT16", None, (0, 10000)),
+    "RTL_LOIT_TIME": ("INT32", None, (0, None)),
+    "RTL_CONE_SLOPE": ("REAL32", None, (0.0, 1000.0)),
+    "RALLY_LIMIT_KM": ("REAL32", None, (0.0, 1e5)),
+    "RALLY_INCL_HOME": ("INT8", None, (0, 1)),
+    "GUID_TIMEOUT": ("REAL32", None, (0.01, 1e6)),
+    "CIRCLE_RADIUS": ("REAL32", None, (0.0, 10000000.0)),
+    "CIRCLE_RATE": ("REAL32", None, (1.0, 90.0)),      # uqh flies the circle clockwise only
+    "AVOID_ENABLE": ("INT8", None, (0, 127)),
+    "AVOID_MARGIN": ("REAL32", None, (0.0, 1000.0)),
+    "AVOID_BEHAVE": ("INT8", None, (0, 1)),
+    "AVOID_ACCEL_MAX": ("REAL32", None, (0.1, 100.0)),
+}
+for _n in range(4):
+    _AC_ACTING.update({f"SR{_n}_{_g}": ("INT16", None, (0, 50)) for _g in SR_DEFAULTS})
+
+
+def _acting(s: ParamSpec) -> ParamSpec:
+    ptype, rng, (slo, shi) = _AC_ACTING[s.name]
+    lo, hi = rng or (s.lo, s.hi)
+    return replace(s, ptype=ptype, lo=lo, hi=hi, safe_lo=slo, safe_hi=shi, arducopter=True)
+
+
+_SPECS = [_acting(s) if s.name in _AC_ACTING else s for s in _SPECS]
+_ac_named = {s.name: s for s in _AC_SPECS}
+_SPECS = [_ac_named.get(s.name, s) for s in _SPECS] + \
+    [s for s in _AC_SPECS if s.name not in {t.name for t in _SPECS}]
+
+# ArduCopter's names for uqh's gains of the same meaning: one value, served under both
+# names (uqh's defaults, not ArduCopter's: PSC_POSXY_P 1.0, PSC_VELXY_P 2.0, _I 1.0)
+ALIASES = {"PSC_POSXY_P": "POS_KP", "PSC_VELXY_P": "VEL_KP", "PSC_VELXY_I": "VEL_KI"}
+_by_name = {s.name: s for s in _SPECS}
+_SPECS += [replace(_by_name[t], name=a, desc=f"ArduCopter's name of {t}: {_by_name[t].desc}")
+           for a, t in ALIASES.items()]
+
 SPECS = {s.name: s for s in _SPECS}
+_NAMES = [s.name for s in _SPECS]
+
+
+def _g(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
 
 
 class ParamError(ValueError):
@@ -224,32 +498,43 @@ class ParamError(ValueError):
 
 class Params:
     """Name -> value, validated against the table. `version` counts changes so that
-    modules can cache derived values and refresh them after a set."""
+    modules can cache derived values and refresh them after a set. An alias
+    (ALIASES) reads and sets the parameter it names."""
 
     def __init__(self, overrides: dict | None = None):
-        self._v = {s.name: s.kind(s.default) for s in _SPECS}
+        self._v = {s.name: s.kind(s.default) for s in _SPECS if s.name not in ALIASES}
         self.version = 0
         for k, val in (overrides or {}).items():
             self.set(k, val)
 
     @staticmethod
     def names():
-        return [s.name for s in _SPECS]
+        return _NAMES
 
     @staticmethod
     def spec(name: str) -> ParamSpec | None:
         return SPECS.get(name)
 
+    @staticmethod
+    def canonical(name: str) -> str:
+        """The name a value is kept (and persisted) under."""
+        return ALIASES.get(name, name)
+
     def __getitem__(self, name: str):
-        return self._v[name]
+        return self._v[ALIASES.get(name, name)]
 
     def get(self, name: str, default=None):
-        return self._v.get(name, default)
+        return self._v.get(ALIASES.get(name, name), default)
 
     def items(self):
-        return [(n, self._v[n]) for n in self.names()]
+        return [(n, self[n]) for n in self.names()]
 
     def set(self, name: str, value) -> float:
+        """Store `value` (integers rounded half away from zero, as ArduPilot's
+        AP_Param::set_float) -> the value kept. Raises ParamError, the value unchanged,
+        for an unknown name, a read-only parameter, NaN or infinity, and a value outside
+        the parameter's safe bounds (ParamSpec.safe). A value outside the documented
+        range but inside the safe bounds is stored: `range_warning` tells it."""
         spec = SPECS.get(name)
         if spec is None:
             raise ParamError(f"unknown parameter {name!r}")
@@ -257,12 +542,27 @@ class Params:
             f = float(value)
         except (TypeError, ValueError):
             raise ParamError(f"parameter {name}: {value!r} is not a number") from None
-        if not math.isfinite(f) or not spec.lo <= f <= spec.hi:
+        if spec.readonly:
+            raise ParamError(f"Param write denied ({name})")     # ArduPilot's words
+        if not math.isfinite(f):
+            raise ParamError(f"{name} {_g(f)} refused: not a finite number")
+        lo, hi = spec.safe
+        if not lo <= f <= hi:
+            if spec.arducopter:
+                raise ParamError(f"{name} {_g(f)} refused: unsafe outside {_g(lo)}..{_g(hi)}")
             raise ParamError(f"parameter {name}: {value!r} outside [{spec.lo}, {spec.hi}]")
-        # integers round half away from zero, as ArduPilot's AP_Param::set_float
-        self._v[name] = (math.floor(f + 0.5) if f >= 0 else math.ceil(f - 0.5)) if spec.kind is int else f
+        kept = (math.floor(f + 0.5) if f >= 0 else math.ceil(f - 0.5)) if spec.kind is int else f
+        self._v[ALIASES.get(name, name)] = kept
         self.version += 1
-        return self._v[name]
+        return kept
+
+    @staticmethod
+    def range_warning(name: str, value) -> str | None:
+        """The warning for a stored value outside the documented range, else None."""
+        spec = SPECS.get(name)
+        if spec is None or spec.lo <= value <= spec.hi:
+            return None
+        return f"{name} {_g(value)} outside {_g(spec.lo)}..{_g(spec.hi)}: stored"
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> "Params":

@@ -387,8 +387,10 @@ def test_bad_stored_files_are_moved_aside_and_the_vehicle_boots_with_the_rest(tm
 def test_nothing_invalid_is_persisted(tmp_path):
     v = Vehicle(storage=tmp_path)
     v.step(5)
-    for name, value in ((b"WPNAV_SPEED", 10.0), (b"FS_GCS_TIMEOUT", -1e30), (b"BATT_LOW_VOLT", 1e30),
-                        (b"GD_KC", math.nan), (b"GD_KC", math.inf)):
+    # refused: below WPNAV_SPEED's and FS_GCS_TIMEOUT's safe bounds, a battery voltage of
+    # 1e30 V, NaN and infinity (out of range but safe would be stored: test_params.py)
+    for name, value in ((b"WPNAV_SPEED", 0.0), (b"FS_GCS_TIMEOUT", -1e30), (b"BATT_LOW_VOLT", 1e30),
+                        (b"WPNAV_SPEED", math.nan), (b"GD_KC", math.nan), (b"GD_KC", math.inf)):
         v.send(mav.MAVLink_param_set_message(1, 1, name, value, mav.MAV_PARAM_TYPE_REAL32))
     assert not (tmp_path / "params.json").exists()
     from test_endpoint import upload
@@ -412,13 +414,21 @@ def test_parameters_share_arducopters_units_and_reach_the_stages_in_si():
     assert f.follower.cfg.radius_m == pytest.approx(1.5) and f.follower.cfg.accel_mps2 == pytest.approx(2.5)
     assert f.guidance.cfg.land_mps == pytest.approx(0.5)
     assert f.control.cfg.angle_max_deg == pytest.approx(30.0)
-    # ArduCopter's ranges: 10 cm/s is below WPNAV_SPEED's 20
-    v.send(mav.MAVLink_param_set_message(1, 1, b"WPNAV_SPEED", 10.0, mav.MAV_PARAM_TYPE_REAL32))
+    # outside ArduCopter's documented range (10 to 2000 cm/s): stored as ArduCopter does, with a warning
+    v.send(mav.MAVLink_param_set_message(1, 1, b"WPNAV_SPEED", 2500.0, mav.MAV_PARAM_TYPE_REAL32))
+    assert not v.take("PARAM_ERROR") and v.take("PARAM_VALUE")[0].param_value == 2500.0
+    v.poll()
+    assert [t.text for t in v.take("STATUSTEXT") if "WPNAV_SPEED" in t.text] == \
+        ["WPNAV_SPEED 2500 outside 10..2000: stored"]
+    v.step(1)
+    assert f.nav.cfg.cruise_mps == pytest.approx(25.0)
+    # 0 cm/s is unsafe: refused with the reason, the old value echoed
+    v.send(mav.MAVLink_param_set_message(1, 1, b"WPNAV_SPEED", 0.0, mav.MAV_PARAM_TYPE_REAL32))
     err = v.take("PARAM_ERROR")
     assert err and err[0].error == mav.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE and err[0].param_id == "WPNAV_SPEED"
-    assert v.take("PARAM_VALUE")[0].param_value == 500.0
+    assert v.take("PARAM_VALUE")[0].param_value == 2500.0
     v.poll()
-    assert any("WPNAV_SPEED" in t.text and "20" in t.text for t in v.take("STATUSTEXT"))
+    assert any("WPNAV_SPEED" in t.text and "unsafe" in t.text for t in v.take("STATUSTEXT"))
 
 
 def test_integer_parameters_round_as_ardupilot_and_say_so(tmp_path):
@@ -426,7 +436,7 @@ def test_integer_parameters_round_as_ardupilot_and_say_so(tmp_path):
     for asked, kept in ((1.5, 2), (2.5, 3), (3.49, 3), (7.0, 7)):
         v.send(mav.MAVLink_param_set_message(1, 1, b"SYSID_THISMAV", asked, mav.MAV_PARAM_TYPE_REAL32))
         pv = v.take("PARAM_VALUE")[0]
-        assert pv.param_value == kept and pv.param_type == mav.MAV_PARAM_TYPE_INT32
+        assert pv.param_value == kept and pv.param_type == mav.MAV_PARAM_TYPE_INT16   # AP_Int16 in ArduCopter
     assert json.loads((tmp_path / "params.json").read_text())["SYSID_THISMAV"] == 7
     assert isinstance(json.loads((tmp_path / "params.json").read_text())["SYSID_THISMAV"], int)
     v.poll()
@@ -441,17 +451,23 @@ def test_integer_parameters_round_as_ardupilot_and_say_so(tmp_path):
 @settings(max_examples=300, deadline=None)
 @given(name=st.sampled_from(sorted(SPECS)), frac=st.floats(-2, 3))
 def test_every_parameter_keeps_to_its_range(name, frac):
+    """uqh's own parameters keep to their range; ArduCopter's keep to their safe bounds
+    and are outside their documented range only with a warning."""
     spec = SPECS[name]
     p = Params()
     assert spec.lo <= p[name] <= spec.hi
+    lo, hi = spec.safe
     span = (spec.hi - spec.lo) if math.isfinite(spec.hi - spec.lo) else 1e6
     value = (spec.lo if math.isfinite(spec.lo) else -1e6) + frac * (span if span else 1.0)
     try:
         kept = p.set(name, value)
     except ValueError:
-        assert not spec.lo <= value <= spec.hi or spec.kind is int and not spec.lo <= round(value) <= spec.hi
+        assert spec.readonly or not lo <= value <= hi
+        assert p[name] == spec.default
         return
-    assert spec.lo <= kept <= spec.hi and type(kept) is spec.kind
+    assert lo <= kept <= hi and type(kept) is spec.kind and p[name] == kept
+    assert (Params.range_warning(name, kept) is None) == (spec.lo <= kept <= spec.hi)
+    assert spec.arducopter or spec.lo <= kept <= spec.hi
 
 
 def test_compatibility_parameters_have_ranges():

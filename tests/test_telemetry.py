@@ -314,8 +314,9 @@ def test_ftp_serves_the_parameter_file_as_ardupilot_packs_it():
         for name, _val, _d in unpack_params(raw):
             while raw[i] == 0:
                 i += 1
-            end = i + 2 + ((raw[i + 1] >> 4) + 1) + 4
-            assert (end - 4) // block == (end - 1) // block, (name, block)
+            size = {1: 1, 2: 2, 3: 4, 4: 4}[raw[i] & 0x0F]       # INT8, INT16, INT32, FLOAT
+            end = i + 2 + ((raw[i + 1] >> 4) + 1) + size
+            assert (end - size) // block == (end - 1) // block, (name, block)
             i = end
 
 

@@ -11,13 +11,16 @@ import struct
 
 from ..common.events import Severity, StatusText
 from ..mavlink.dialect import mav
-from ..params import ParamError, Params
+from ..params import ALIASES, TYPE_LIMITS, ParamError, Params
 
 BATCH = 40      # PARAM_VALUEs per poll while a list is going out
 
 # AP_Filesystem_Param's packed format (docs/clients.md): header magic, types
 PCK_MAGIC, PCK_MAGIC_DEFAULTS = 0x671B, 0x671C
 PCK_INT32, PCK_FLOAT = 3, 4
+PCK_TYPES = {"INT8": (1, "<b"), "INT16": (2, "<h"), "INT32": (3, "<i"), "REAL32": (4, "<f")}
+MAV_TYPES = {"INT8": mav.MAV_PARAM_TYPE_INT8, "INT16": mav.MAV_PARAM_TYPE_INT16,
+             "INT32": mav.MAV_PARAM_TYPE_INT32, "REAL32": mav.MAV_PARAM_TYPE_REAL32}
 
 
 class ParamServer:
@@ -42,7 +45,7 @@ class ParamServer:
         for k, v in data.items():
             try:
                 self.p.set(k, v)
-                self.persisted[k] = self.p[k]
+                self.persisted[self.p.canonical(k)] = self.p[k]
             except ParamError as e:
                 bad.append(str(e))
         if bad:
@@ -82,21 +85,28 @@ class ParamServer:
                 out.append((link, peer, param_error(m, name, -1, mav.MAV_PARAM_ERROR_DOES_NOT_EXIST)))
         elif t == "PARAM_SET":
             name = param_name(m.param_id)
-            if not self.p.spec(name):
+            spec = self.p.spec(name)
+            if not spec:
                 out.append((link, peer, param_error(m, name, -1, mav.MAV_PARAM_ERROR_DOES_NOT_EXIST)))
                 return out
             asked = m.param_value
             try:
                 kept = self.p.set(name, asked)
-                self.persisted[name] = kept
+                self.persisted[self.p.canonical(name)] = kept
                 self.save()
-                if self.p.spec(name).kind is int and math.isfinite(asked) and kept != asked:
+                # a value outside the documented range is stored, as ArduCopter does, and told once
+                warning = self.p.range_warning(name, kept)
+                if warning:
+                    self.emit(StatusText(warning, Severity.WARNING))
+                elif spec.kind is int and kept != asked:
                     self.emit(StatusText(f"{name}: {asked:g} set as {kept} (integer parameter)", Severity.INFO))
             except ParamError as e:
                 self.emit(StatusText(str(e), Severity.WARNING))
-                out.append((link, peer, param_error(m, name, names.index(name),
-                                                    mav.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE)))
-            out.append((link, None, self.value(name)))
+                err = mav.MAV_PARAM_ERROR_READ_ONLY if spec.readonly else mav.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
+                out.append((link, peer, param_error(m, name, names.index(name), err)))
+            # the value kept, to every ground station, under each of its names (ALIASES)
+            canon = self.p.canonical(name)
+            out += [(link, None, self.value(n)) for n in [name] + [a for a in _names_of(canon) if a != name]]
         return out
 
     def poll(self):
@@ -106,8 +116,7 @@ class ParamServer:
 
     def value(self, name: str):
         names = self.p.names()
-        spec = self.p.spec(name)
-        ptype = mav.MAV_PARAM_TYPE_INT32 if spec.kind is int else mav.MAV_PARAM_TYPE_REAL32
+        ptype = MAV_TYPES[self.p.spec(name).mav_type]
         return mav.MAVLink_param_value_message(name.encode(), float(self.p[name]), ptype,
                                                len(names), names.index(name))
 
@@ -142,17 +151,17 @@ def pack_params(params: Params, defaults: Params | None, read_size: int = 239, w
         value = params[name]
         default = defaults[name] if defaults is not None else value
         add_default = with_defaults and default != value
-        fmt = "<i" if is_int else "<f"
-        data = struct.pack(fmt, _c_int(value) if is_int else _c_float(value))
+        code, fmt = PCK_TYPES[spec.mav_type]
+        data = struct.pack(fmt, _c_int(value, spec.mav_type) if is_int else _c_float(value))
         if add_default:
-            data += struct.pack(fmt, _c_int(default) if is_int else _c_float(default))
+            data += struct.pack(fmt, _c_int(default, spec.mav_type) if is_int else _c_float(default))
         packed_len = 2 + len(rest) + len(data)
         if read_size > 0:
             end = len(body) + hdr_len + packed_len
             mod = end % read_size
             if 0 < mod < 4:
                 body += b"\0" * (4 - mod)
-        body.append((PCK_INT32 if is_int else PCK_FLOAT) | ((1 if add_default else 0) << 4))
+        body.append(code | ((1 if add_default else 0) << 4))
         body.append(common | ((len(rest) - 1) << 4))
         body += rest + data
         last = nb
@@ -186,8 +195,14 @@ def unpack_params(data: bytes):
     return out
 
 
-def _c_int(v) -> int:
-    return max(-2 ** 31, min(2 ** 31 - 1, int(v)))
+def _c_int(v, ptype: str = "INT32") -> int:
+    lo, hi = TYPE_LIMITS[ptype]
+    return max(lo, min(hi, int(v)))
+
+
+def _names_of(canon: str) -> list[str]:
+    """Every name a value is served under: its own and its aliases."""
+    return [canon] + [a for a, t in ALIASES.items() if t == canon]
 
 
 def _c_float(v) -> float:

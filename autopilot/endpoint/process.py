@@ -53,7 +53,14 @@ def build_parser():
                     help="ground-station link, repeatable: udpin:, udp: (listen), udpout:, tcpin: (server, several "
                     "clients), tcp: (connect) HOST:PORT (default udpout:127.0.0.1:14550 and udpout:127.0.0.1:14540)")
     ap.add_argument("--params", help="parameter YAML (NAME: value)")
-    ap.add_argument("--storage", help="folder for the persisted mission, fence, parameters and signing key")
+    ap.add_argument("--storage", metavar="DIR",
+                    help="folder for the persisted parameters, mission, fence, rally points and signing key "
+                    "(default: ./uqh-storage-PORT in the current folder, PORT the --sim link's port, as SITL "
+                    "keeps eeprom.bin where it runs)")
+    ap.add_argument("--no-storage", action="store_true",
+                    help="persist nothing: every change is lost at exit (throw-away runs, tests)")
+    ap.add_argument("--wipe", action="store_true",
+                    help="start clean: delete the stored files in the storage folder first (as SITL's -w)")
     ap.add_argument("--signing-key", help="MAVLink 2 signing key: 64 hex digits or a passphrase")
     ap.add_argument("--sysid", type=int, default=None,
                     help="MAVLink system id, 1..255 (default: the stored SYSID_THISMAV, else 1)")
@@ -63,6 +70,24 @@ def build_parser():
     return ap
 
 
+DEFAULT_STORAGE = "uqh-storage-{port}"
+
+
+def storage_folder(args) -> str | None:
+    """--storage, else the per-instance default folder (its name from the --sim port,
+    so that two autopilots started in one folder keep apart), None with --no-storage."""
+    if getattr(args, "no_storage", False):
+        if args.storage:
+            raise ValueError("--storage and --no-storage: give one")
+        return None
+    if args.storage:
+        return args.storage
+    port = args.sim.rsplit(":", 1)[-1]
+    if not port.isdigit():
+        raise ValueError(f"--sim {args.sim}: no port to name the default storage folder")
+    return DEFAULT_STORAGE.format(port=port)
+
+
 class Autopilot:
     def __init__(self, args):
         if args.sysid is not None and not 1 <= args.sysid <= 255:
@@ -70,7 +95,11 @@ class Autopilot:
         self._params_file = args.params
         self.flight = FlightStack(self._new_params())
         key = signing_key(args.signing_key)
-        self.server = VehicleServer(self.flight, Storage(args.storage), sysid=args.sysid, signing_key=key,
+        self.storage_dir = storage_folder(args)
+        storage = Storage(self.storage_dir, lazy=not args.storage)
+        if getattr(args, "wipe", False):
+            storage.wipe()
+        self.server = VehicleServer(self.flight, storage, sysid=args.sysid, signing_key=key,
                                     make_flight=lambda: FlightStack(self._new_params()))
         self.params = self.flight.p
         sysid = self.server.sysid
@@ -277,8 +306,9 @@ def main(argv=None) -> int:
         ap.running = False
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
-    print(f"uqh-autopilot: system {ap.server.sysid}, sim {args.sim}, gcs {', '.join(g.url for g in ap.gcs)}",
-          flush=True)
+    stored = f"storage {ap.storage_dir}" if ap.storage_dir else "no storage"
+    print(f"uqh-autopilot: system {ap.server.sysid}, sim {args.sim}, gcs {', '.join(g.url for g in ap.gcs)}, "
+          f"{stored}", flush=True)
     ap.run()
     print(f"uqh-autopilot: sim link: {ap.sim_summary()}", flush=True)
     return 0

@@ -1,5 +1,6 @@
-"""Persistence under `--storage DIR` (docs/contract.md §4.7): mission, fence, parameters
-and the signing key, one JSON file each, written atomically.
+"""Persistence in the storage folder (docs/contract.md §4.7; `--storage DIR`, by default
+./uqh-storage-PORT): mission, fence, rally, parameters and the signing key, one JSON
+file each, written atomically.
 
 What is loaded is checked: a file that is not JSON, or that its owner's check refuses,
 is moved aside (`NAME.bad-N`, kept for inspection) and the vehicle boots with the
@@ -15,10 +16,12 @@ from pathlib import Path
 
 
 class Storage:
-    def __init__(self, folder: str | os.PathLike | None):
+    def __init__(self, folder: str | os.PathLike | None, lazy: bool = False):
+        """lazy: make the folder at the first save (the default folder: a run that
+        changes nothing, or stops on bad input, leaves none behind)."""
         self.dir = Path(folder) if folder else None
-        if self.dir:
-            self.dir.mkdir(parents=True, exist_ok=True)
+        if self.dir and (not lazy or self.dir.exists()):
+            self.dir.mkdir(parents=True, exist_ok=True)   # a bad path is told at start
         self.quarantined: list[tuple[str, str]] = []     # (file, reason)
 
     def load(self, name: str, default):
@@ -66,9 +69,19 @@ class Storage:
         self.quarantined.append((name, reason))
         return dest
 
+    def wipe(self) -> list[str]:
+        """Delete the stored files (NAME.json; files moved aside are kept) -> their names."""
+        if not self.dir or not self.dir.is_dir():
+            return []
+        gone = sorted(p.name for p in self.dir.glob("*.json"))
+        for n in gone:
+            (self.dir / n).unlink()
+        return gone
+
     def save(self, name: str, data) -> None:
         if not self.dir:
             return
+        self.dir.mkdir(parents=True, exist_ok=True)
         tmp = self.dir / f".{name}.tmp"
         tmp.write_text(json.dumps(data, indent=1))
         os.replace(tmp, self.dir / name)   # atomic: a crash never leaves half a file
