@@ -335,6 +335,7 @@ def test_a_flight_goes_on_through_fuzzed_datagrams(tmp_path):
     (["--gcs", "tcp::5760"], "tcp needs a host"),
     (["--sysid", "300"], "--sysid: 300 outside 1..255"),
     (["--params", "BAD_YAML"], "not valid YAML"),
+    (["--storage", "st", "--no-storage"], "--storage and --no-storage: give one"),
 ])
 def test_bad_autopilot_flags_are_one_line_and_exit_2(tmp_path, args, needle):
     import subprocess
