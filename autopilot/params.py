@@ -569,7 +569,10 @@ class Params:
         data = yaml.safe_load(Path(path).read_text()) or {}
         if not isinstance(data, dict):
             raise ParamError(f"{path}: expected a mapping NAME: value")
-        return cls(data)
+        try:
+            return cls(data)
+        except ParamError as e:
+            raise ParamError(f"{path}: {e}") from None
 
     def to_dict(self) -> dict:
         return dict(self.items())

@@ -178,6 +178,21 @@ def test_the_default_storage_folder_is_per_instance():
         storage_folder(ap.parse_args(["--storage", "mine", "--no-storage"]))
 
 
+def test_a_params_file_is_read_as_parameter_sets(tmp_path, capsys):
+    from autopilot.endpoint.process import main
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("ANGLE_MAX: 9000\n")
+    assert main(["--params", str(bad), "--sim", "udpin:127.0.0.1:1", "--no-storage"]) == 2
+    assert capsys.readouterr().err == f"uqh-autopilot: error: {bad}: ANGLE_MAX 9000 refused: unsafe outside 100..8500\n"
+    p = Params.from_yaml(_write(tmp_path / "ok.yaml", "WPNAV_SPEED: 5000\nMOT_SPIN_MIN: 0.2\n"))
+    assert p["WPNAV_SPEED"] == 5000 and p["MOT_SPIN_MIN"] == 0.2    # outside the range: stored, as a set
+
+
+def _write(path, text):
+    path.write_text(text)
+    return path
+
+
 def test_storage_is_made_at_the_first_save_and_wiped_on_request(tmp_path):
     d = tmp_path / "uqh-storage-4560"
     s = Storage(d, lazy=True)

@@ -94,6 +94,10 @@ class Autopilot:
             raise ValueError(f"--sysid: {args.sysid} outside 1..255")
         self._params_file = args.params
         self.flight = FlightStack(self._new_params())
+        for name, value in self.flight.p.items():     # --params: stored as a PARAM_SET would, and told
+            warning = Params.range_warning(name, value)
+            if warning:
+                print(f"uqh-autopilot: --params: {warning}", file=sys.stderr)
         key = signing_key(args.signing_key)
         self.storage_dir = storage_folder(args)
         storage = Storage(self.storage_dir, lazy=not args.storage)
