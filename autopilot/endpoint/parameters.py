@@ -17,7 +17,6 @@ BATCH = 40      # PARAM_VALUEs per poll while a list is going out
 
 # AP_Filesystem_Param's packed format (docs/clients.md): header magic, types
 PCK_MAGIC, PCK_MAGIC_DEFAULTS = 0x671B, 0x671C
-PCK_INT32, PCK_FLOAT = 3, 4
 PCK_TYPES = {"INT8": (1, "<b"), "INT16": (2, "<h"), "INT32": (3, "<i"), "REAL32": (4, "<f")}
 MAV_TYPES = {"INT8": mav.MAV_PARAM_TYPE_INT8, "INT16": mav.MAV_PARAM_TYPE_INT16,
              "INT32": mav.MAV_PARAM_TYPE_INT32, "REAL32": mav.MAV_PARAM_TYPE_REAL32}
