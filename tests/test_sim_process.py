@@ -50,6 +50,8 @@ class Procs:
         self.procs = []
 
     def start(self, args):
+        if args[0] == "autopilot" and "--storage" not in args:
+            args = [*args, "--no-storage"]     # persist nothing in the working folder (hermetic)
         p = subprocess.Popen([PY, "-m", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         self.procs.append(p)
         return p
@@ -75,8 +77,7 @@ def test_an_exchange_rate_of_400_hz_runs_the_lockstep():
     sim_port, gcs_port = free_port(), free_port()
     procs = Procs()
     try:
-        procs.start(["autopilot", "--sim", f"udpin:127.0.0.1:{sim_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}",
-                     "--no-storage"])
+        procs.start(["autopilot", "--sim", f"udpin:127.0.0.1:{sim_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}"])
         procs.start(["uqh_sitl.process", "--autopilot", f"udpout:127.0.0.1:{sim_port}", "--scenario", "paper-1",
                      "--speed", "4", "--exchange-hz", "400"])
         c = connect(gcs_port)
@@ -149,8 +150,7 @@ def test_a_stranger_on_the_simulator_port_changes_nothing(tmp_path):
     procs = Procs()
     stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
-        procs.start(["autopilot", "--sim", f"udpin:127.0.0.1:{sim_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}",
-                     "--no-storage"])
+        procs.start(["autopilot", "--sim", f"udpin:127.0.0.1:{sim_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}"])
         procs.start(["uqh_sitl.process", "--autopilot", f"udpout:127.0.0.1:{sim_port}", "--scenario", "paper-1",
                      "--speed", "2"])
         c = connect(gcs_port)
