@@ -50,6 +50,8 @@ class Procs:
         self.procs = []
 
     def start(self, args):
+        if args[0] == "autopilot" and "--storage" not in args:
+            args = [*args, "--no-storage"]     # persist nothing in the working folder (hermetic)
         p = subprocess.Popen([PY, "-m", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         self.procs.append(p)
         return p
