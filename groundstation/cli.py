@@ -34,6 +34,9 @@ from .formats import RALLY, FormatError, Plan, check_home, read_plan, roundest_o
 
 DEFAULT_CONNECT = "udpin:127.0.0.1:14550"
 EXIT_BROKEN_PIPE = 141          # 128 + SIGPIPE, as a command killed by it: the reader went away
+# ArduCopter's parameters travel as INT8, INT16 or INT32 (docs/contract.md §4.4): all integers
+INT_TYPES = frozenset((mav.MAV_PARAM_TYPE_UINT8, mav.MAV_PARAM_TYPE_INT8, mav.MAV_PARAM_TYPE_UINT16,
+                       mav.MAV_PARAM_TYPE_INT16, mav.MAV_PARAM_TYPE_UINT32, mav.MAV_PARAM_TYPE_INT32))
 PARTS = (("fence", FENCE), ("mission", MISSION), ("rally", RALLY))   # upload order: obstacles first
 
 
@@ -263,7 +266,7 @@ def cmd_param(args):
             g.close()
             for name in sorted(ps):
                 v, t = ps[name]
-                print(f"{name:16s} {int(v) if t == mav.MAV_PARAM_TYPE_INT32 else v:g}")
+                print(f"{name:16s} {int(v) if t in INT_TYPES else v:g}")
             return EXIT_OK
         name = args.name.upper()
         ps = g.params()
@@ -272,16 +275,16 @@ def cmd_param(args):
             return fail(f"parameter {name} does not exist" + (f" (did you mean {', '.join(close)}?)" if close else ""))
         got, ptype = ps[name]
         if args.op == "get":
-            print(f"{name} {int(got) if ptype == mav.MAV_PARAM_TYPE_INT32 else got:g}")
+            print(f"{name} {int(got) if ptype in INT_TYPES else got:g}")
             return EXIT_OK
         kept = g.param_set(name, value)
-        want = round(value) if ptype == mav.MAV_PARAM_TYPE_INT32 else value
+        want = math.floor(value + 0.5) if ptype in INT_TYPES else value   # the vehicle rounds half up
         if abs(kept - want) > 1e-6 * max(1.0, abs(want)):
             why = g.last_param_texts[-1] if g.last_param_texts else "out of range or not allowed"
             return fail(f"parameter {name}: {value:g} refused by the vehicle ({why}); it kept {kept:g}")
-        if ptype == mav.MAV_PARAM_TYPE_INT32 and want != value:
+        if ptype in INT_TYPES and want != value:
             return fail(f"parameter {name} is an integer: {value:g} is not one (the vehicle kept {kept:g})")
-        print(f"{name} {int(kept) if ptype == mav.MAV_PARAM_TYPE_INT32 else kept:g}")
+        print(f"{name} {int(kept) if ptype in INT_TYPES else kept:g}")
         return EXIT_OK
     finally:
         g.close()

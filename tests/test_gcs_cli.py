@@ -197,6 +197,10 @@ def test_plan_and_wpl_upload_download_round_trips(tmp_path):
         one_line_error(gcs("mode", "CIRCUS", "--connect", url), "CIRCUS")
         one_line_error(gcs("param", "get", "NO_SUCH", "--connect", url), "NO_SUCH")
         one_line_error(gcs("param", "set", "GD_KC", "1e9", "--connect", url), "GD_KC")
+        # an INT8 parameter (ArduCopter's types): an integer, and a fraction is refused as such
+        p = gcs("param", "set", "MOT_PWM_TYPE", "2", "--connect", url)
+        assert p.returncode == 0 and p.stdout.split() == ["MOT_PWM_TYPE", "2"], p.stderr
+        one_line_error(gcs("param", "set", "MOT_PWM_TYPE", "2.5", "--connect", url), "is an integer")
         bad = dict(PLAN, geoFence={"version": 2, "circles": [], "polygons": [
             {"inclusion": False, "version": 1, "polygon": [list(O.to_latlon(0, 50)), list(O.to_latlon(1, 50))]}]})
         f2 = tmp_path / "bad.plan"
