@@ -26,9 +26,10 @@ import struct
 
 from .dialect import mav
 
-from ..common.frames import (GRAVITY_MPS2, attitude_enu_to_ned, attitude_ned_to_enu, body_frd_to_enu, enu_to_ned,
+from ..common.frames import (GRAVITY_MPS2, attitude_enu_to_ned, attitude_ned_to_enu, enu_to_ned,
                              ned_to_enu, rates_enu_to_ned, rates_ned_to_enu)
 from ..common.messages import BatteryState, ImuSample, Measurement
+from ..estimation.inertial import integrate_imu
 
 ARMED = mav.MAV_MODE_FLAG_SAFETY_ARMED
 ID_ATT, ID_LPN, ID_ACT = 30, 32, 93
@@ -495,16 +496,7 @@ class StepDecoder:
             m.x, m.y, m.z = prev.x, prev.y, prev.z
             self._acc = None
         else:
-            e, n, u = body_frd_to_enu(m.phi, m.theta, m.psi, imu.ax_mps2, imu.ay_mps2, imu.az_mps2)
-            acc = (e, n, u - self.g)
-            a0 = self._acc or acc
-            m.vx = prev.vx + 0.5 * (a0[0] + acc[0]) * dt
-            m.vy = prev.vy + 0.5 * (a0[1] + acc[1]) * dt
-            m.vz = prev.vz + 0.5 * (a0[2] + acc[2]) * dt
-            m.x = prev.x + 0.5 * (prev.vx + m.vx) * dt
-            m.y = prev.y + 0.5 * (prev.vy + m.vy) * dt
-            m.z = prev.z + 0.5 * (prev.vz + m.vz) * dt
-            self._acc = acc
+            self._acc = integrate_imu(prev, m, self._acc, imu, dt, self.g)
             H, V, W = POS_H_MAX_M, POS_V_MAX_M, VEL_MAX_MPS
             if not (-H < m.x < H and -H < m.y < H and -V < m.z < V and -W < m.vx < W and -W < m.vy < W
                     and -W < m.vz < W):
