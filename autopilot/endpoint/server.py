@@ -24,17 +24,15 @@ from ..common.events import ItemReached, ItemStarted, Severity, StatusText
 from ..common.frames import GeoOrigin
 from ..mavlink.dialect import mav
 from ..mavlink.items import FENCE, MISSION, Item, seq_of, validate_fence, validate_mission
-from ..mavlink.modes import MODE_OF
 from .battery import BatteryEstimate
-from .commands import HANDLERS, ack, run_command
+from .commands import ack
+from .dispatch import handler_of
 from .ftp import FtpServer
-from .guided import handle_global, handle_local
 from .missions import MissionStore
 from .parameters import ParamServer, param_name
 from .storage import Storage
 from .streams import Streams
 from .system_commands import banner_lines
-from .validate import check_command, check_mission_item, check_position_target
 
 # messages that change the vehicle: refused unsigned when a signing key is set
 GUARDED = {"COMMAND_LONG", "COMMAND_INT", "PARAM_SET", "MISSION_COUNT", "MISSION_ITEM",
@@ -221,74 +219,15 @@ class VehicleServer:
                 if self.p.spec(name):
                     reply(self.params.value(name))
             return out
-        nav = self.flight.nav
-        if t == "HEARTBEAT":
-            if m.get_srcSystem() == self.p["SYSID_MYGCS"]:
-                nav.gcs_heartbeat()          # the GCS failsafe's clock (navigation/failsafe.py)
-            return []
-        if t in ("COMMAND_LONG", "COMMAND_INT"):
-            is_int = t == "COMMAND_INT"
-            bad = check_command(m, is_int, int(m.command) in HANDLERS)
-            after = []    # a requested message follows its COMMAND_ACK
-            if bad is not None:
-                res, why = bad
-                self.refuse(f"command {m.command} refused: {why}")
-            else:
-                try:
-                    res = run_command(self, m, is_int, after.append)
-                except Exception as e:
-                    self.report_error(f"running command {m.command}", e, m)
-                    res, after = mav.MAV_RESULT_FAILED, []
-            reply(ack(m, res))
-            for msg in after:
-                reply(msg)
-        elif t == "MISSION_SET_CURRENT":
-            for msg in self.missions.set_current(m):
-                reply(msg)
-        elif t in ("MISSION_ITEM", "MISSION_ITEM_INT") and check_mission_item(m) is not None:
-            code, why = check_mission_item(m)
-            mt = int(getattr(m, "mission_type", 0))
-            rx = self.missions.server.rx.get(mt)
-            if rx is not None and rx.peer == (link, peer):
-                del self.missions.server.rx[mt]       # the upload ends with the error (spec)
-                self.emit(StatusText(f"upload rejected: {why}", Severity.WARNING))
-                reply(mav.MAVLink_mission_ack_message(m.get_srcSystem(), m.get_srcComponent(), code, mt))
-        elif t.startswith("MISSION_"):
-            # the mission server knows a peer as (link, address): its retries go back
-            # on the link the transfer came on
-            out += [(lk, pp, msg) for (lk, pp), msg in self.missions.server.handle(m, (link, peer), now)]
-        elif t.startswith("PARAM_"):
-            out += self.params.handle(m, link, peer)
-        elif t == "SET_MODE":
-            mode = MODE_OF.get(int(m.custom_mode))
-            ok = mode is not None and int(m.base_mode) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and nav.set_mode(mode)
-            # ArduPilot acknowledges SET_MODE with a COMMAND_ACK for command 11
-            reply(mav.MAVLink_command_ack_message(mav.MAVLINK_MSG_ID_SET_MODE,
-                                                  mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_FAILED,
-                                                  0, 0, m.get_srcSystem(), m.get_srcComponent()))
-        elif t in ("SET_POSITION_TARGET_GLOBAL_INT", "SET_POSITION_TARGET_LOCAL_NED"):
-            why = check_position_target(m)
-            if why is not None:
-                self.refuse(f"{t} ignored: {why}")
-            else:
-                (handle_global if t == "SET_POSITION_TARGET_GLOBAL_INT" else handle_local)(self, m)   # endpoint/guided.py
-        elif t == "FILE_TRANSFER_PROTOCOL":
-            out += [(link, peer, r) for r in self.ftp.handle(m, (link, peer), now)]
-            out += [(link, peer, r) for r in self._ftp_extra]
-            self._ftp_extra.clear()
-        elif t == "SETUP_SIGNING":
-            self._setup_signing(m)
-        elif t == "TIMESYNC":
-            if m.tc1 == 0:       # a request (tc1 0): answer with our time, their ts1
-                reply(mav.MAVLink_timesync_message(int(self.t_sim * 1e9) if math.isfinite(self.t_sim) else 0,
-                                                   m.ts1))
-        elif t == "REQUEST_DATA_STREAM":
-            self._request_data_stream(m, link)
-        elif t == "SET_GPS_GLOBAL_ORIGIN":
-            self.refuse("SET_GPS_GLOBAL_ORIGIN ignored: the origin comes from the simulator")
+        h = handler_of(t)
+        return out if h is None else h(self, m, link, peer, now)
+
+    def take_ftp_extra(self) -> list:
+        """The messages the FTP server's callbacks queued (the parameter banner)."""
+        out, self._ftp_extra = self._ftp_extra, []
         return out
 
-    def _setup_signing(self, m) -> None:
+    def setup_signing(self, m) -> None:
         """SETUP_SIGNING: refused while armed (as ArduPilot); unsigned only while no key
         is set (the GUARDED rule above); an all-zero key turns signing off."""
         if self.flight.armed:
@@ -299,7 +238,7 @@ class VehicleServer:
         self.storage.save("signing.json", {"key": key.hex()} if self.signing_key else None)
         self.emit(StatusText("signing " + ("on" if self.signing_key else "off")))
 
-    def _request_data_stream(self, m, link) -> None:
+    def request_data_stream(self, m, link) -> None:
         """REQUEST_DATA_STREAM: the group's SRn_* rate on this link, live and not
         persisted (as ArduCopter), clamped to SRn_*'s range."""
         if m.start_stop not in (0, 1):
