@@ -9,12 +9,15 @@ exchange step, returning four PWM commands (0..1 of uc_max).
 
 This module only wires the stages together: it builds them, turns the parameter table
 into their typed configurations and pushes those in after every change, and collects
-their typed events (`take_events`). Commands go to `nav` (the Navigator).
+their typed events (`take_events`); and it publishes one frozen `FlightStatus` per step
+(`status()`) with the navigator's public commands (`commands`, a `NavCommands`): what
+the endpoint reads and calls, nothing else (tests/test_architecture.py holds it).
 """
 from __future__ import annotations
 
 import dataclasses
 import math
+from dataclasses import dataclass
 
 from .avoidance.planner import DetourPlanner, PlannerConfig
 from .avoidance.safety import Behaviour, SafetyConfig, SafetyLayer
@@ -24,12 +27,86 @@ from .control.controller import ControlConfig, Controller, FuzzyRange
 from .guidance.ekf import CrossTrackEKF
 from .guidance.follower import FollowerConfig, LegFollower
 from .guidance.laws import make_law
-from .common.messages import COURSE, MOTORS_RUN, VELOCITY, Setpoint
+from .common.messages import COURSE, MOTORS_RUN, VELOCITY, BatteryState, ControlStatus, GuidanceStatus, \
+    ImuSample, Measurement, NavStatus, Setpoint
 from .guidance.stage import Guidance, GuidanceConfig
 from .navigation.dead_reckoning import DeadReckoning
 from .navigation.failsafe import FailsafeConfig, FenceConfig
 from .navigation.navigator import NavConfig, Navigator
+from .navigation.snapshot import NavSnapshot, snapshot_of
 from .params import Params
+
+
+@dataclass(frozen=True, slots=True)
+class FlightStatus:
+    """The flight stack's public status (docs/architecture.md): built when first read
+    after a step or a command, and kept until the next one, so that every message of a
+    step reads the same state. Guidance's, control's and the setpoint are copies."""
+    nav: NavSnapshot            # mode, sub-state, target, leg, mission index, home, failsafe flags
+    nav_status: NavStatus       # telemetry's summary, the pre-arm checks evaluated
+    meas: Measurement | None    # what navigation flies on (dead-reckoned while the position is lost)
+    mission_completed: bool     # flown past the last item
+    takeoff_alt_m: float        # TKOFF_ALT, for a take-off without an altitude
+    guidance: GuidanceStatus    # leg, cross-track estimates (Eq. 5), height target, detour state
+    setpoint: Setpoint          # what control flies
+    control: ControlStatus      # attitude targets, thrust, PWM
+    pwm: tuple                  # the four motor commands, 0..1 of uc_max
+    has_obstacles: bool         # exclusion zones loaded (avoidance present)
+    safety_acting: bool         # the safety layer limited the demand within the last second
+    battery: BatteryState | None  # the simulator's battery measurement, if it sends one
+    imu: ImuSample | None       # the simulator's IMU sample, if it sends one
+
+    @property
+    def armed(self) -> bool:
+        return self.nav.armed
+
+    @property
+    def landed(self) -> bool:
+        return self.nav.landed
+
+
+def _copy(obj):
+    """A copy of a status object with __slots__ (the stages update theirs in place)."""
+    c = object.__new__(type(obj))
+    for name in type(obj).__slots__:
+        setattr(c, name, getattr(obj, name))
+    return c
+
+
+# the navigator's public commands, as the endpoint may call them (NavCommands)
+NAV_COMMANDS = ("refuse", "gcs_heartbeat", "arm", "disarm", "set_mode", "takeoff", "start_mission", "set_speed",
+                "guided_position", "guided_velocity", "guided_yaw", "hold_here", "set_current", "set_home",
+                "set_home_here", "run_prearm_checks", "fence_enable", "clear_yaw", "set_roi", "condition_yaw")
+
+
+def _nav_command(name):
+    def command(self, *args, **kw):
+        try:
+            return getattr(self._stack.nav, name)(*args, **kw)
+        finally:
+            self._stack.changed()       # the next status() shows what the command did
+    command.__name__ = command.__qualname__ = name
+    command.__doc__ = f"Navigator.{name}"
+    return command
+
+
+class NavCommands:
+    """The navigator's public commands (NAV_COMMANDS) and nothing else: each call
+    refreshes the published status."""
+
+    __slots__ = ("_stack",)
+
+    def __init__(self, stack):
+        self._stack = stack
+
+    def reset_jumps(self) -> None:
+        """DO_SET_MISSION_CURRENT's param2 1: every DO_JUMP counter back to its start."""
+        self._stack.nav.seq.jumps = {}
+        self._stack.changed()
+
+
+for _name in NAV_COMMANDS:
+    setattr(NavCommands, _name, _nav_command(_name))
 
 
 class FlightStack:
@@ -56,6 +133,24 @@ class FlightStack:
         self.imu = None              # common.messages.ImuSample, from the simulator
         self.t = None
         self.pwm = (0.0, 0.0, 0.0, 0.0)
+        self._status = None          # the FlightStatus published, once built
+        self.commands = NavCommands(self)
+
+    # -- the published status ----------------------------------------------------------------
+    def changed(self) -> None:
+        """A step or a command changed the state: the next status() is built afresh."""
+        self._status = None
+
+    def status(self) -> FlightStatus:
+        """The frozen status of now (built once per step or command, when first read)."""
+        st = self._status
+        if st is None:
+            nav = self.nav
+            st = self._status = FlightStatus(
+                snapshot_of(nav), nav.status(), nav.m, nav.seq.completed, nav.cfg.takeoff_alt_m,
+                _copy(self.guidance.status), _copy(self.guidance.sp), _copy(self.control.status), self.pwm,
+                bool(self.obstacles), self.safety_acting, self.battery, self.imu)
+        return st
 
     # -- configuration ---------------------------------------------------------------------
     def set_fence(self, obstacles, inclusion=None) -> None:
@@ -63,6 +158,7 @@ class FlightStack:
         and the inclusion shapes (polygons, circles) the vehicle must stay in (None:
         keep the current ones). Navigation checks both for breaches (FENCE_*);
         avoidance keeps its routes FENCE_MARGIN inside the inclusion shapes."""
+        self._status = None
         if inclusion is not None:
             self.inclusion = list(inclusion)
         self.obstacles = list(obstacles)
@@ -80,10 +176,12 @@ class FlightStack:
         return (p["AVD_MARGIN"], p["AVD_GAP"], p["FENCE_MARGIN"])
 
     def set_mission(self, items) -> None:
+        self._status = None
         self.nav.set_mission(items)
 
     def set_rally(self, points) -> None:
         """Rally points (common.mission.RallyPoint, ENU): RTL goes to the nearest."""
+        self._status = None
         self.nav.set_rally(points)
 
     @property
@@ -94,11 +192,13 @@ class FlightStack:
     def set_battery(self, state) -> None:
         """The simulator's battery measurement (BatteryState): for the battery
         failsafe and arming checks, and telemetry."""
+        self._status = None
         self.battery = state
         self.nav.battery = state
 
     def set_imu(self, sample) -> None:
         """The simulator's raw IMU and air data (ImuSample), for telemetry."""
+        self._status = None
         self.imu = sample
 
     def _planner_cfg(self) -> PlannerConfig:
@@ -180,6 +280,7 @@ class FlightStack:
     def step(self, m) -> tuple:
         dt = 0.004 if self.t is None else max(m.t - self.t, 1e-6)
         self.t = m.t
+        self._status = None
         if self.p.version != self._pver:
             self._push_params()
         nav = self.nav

@@ -126,3 +126,74 @@ def test_the_modes_get_the_context_not_the_navigator():
             {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)} | \
             {a.arg for n in ast.walk(tree) if isinstance(n, ast.arguments) for a in n.args}
         assert not names & {"nav", "_nav", "Navigator"}, p.name
+
+
+# -- the endpoint reads the flight stack's status and calls its commands, nothing else (issue 14) --
+ENDPOINT_DIR = ROOT / "autopilot" / "endpoint"
+# what the endpoint may use of a FlightStack: the published status, the navigator's public
+# commands, the configuration and event calls, and the lockstep's per-step interface
+# (simport.py steps it and reads `armed` and the outputs every step, which a status
+# every step would cost)
+FLIGHT_PUBLIC = {"status", "commands", "set_mission", "set_fence", "set_rally", "take_events", "has_events", "p",
+                 "step", "set_battery", "set_imu", "armed", "pwm", "imu"}
+# the stack's inner parts: never named in the endpoint, however reached
+INNER_PARTS = {"follower", "ekf", "failsafes", "ctx", "planner", "navigator", "dr"}
+
+
+def _chain_name(e):
+    return e.attr if isinstance(e, __import__("ast").Attribute) else getattr(e, "id", None)
+
+
+def endpoint_reach_throughs(tree) -> list[str]:
+    """Where endpoint code reaches past the flight stack's status and public commands:
+    `<x>.flight.<member>` with a member not in FLIGHT_PUBLIC (`.flight.nav.`,
+    `.flight.guidance`, `.flight._status`, ...), `<x>.commands.<name>` with a name not a
+    command (`.commands._stack`), an inner part named (`.follower`), or the stack
+    aliased under another name (`f = vs.flight`)."""
+    import ast
+    from autopilot.flight import NAV_COMMANDS
+    commands = set(NAV_COMMANDS) | {"reset_jumps"}
+    out = []
+    for n in ast.walk(tree):
+        if isinstance(n, ast.Attribute):
+            owner = _chain_name(n.value)
+            if owner == "flight" and n.attr not in FLIGHT_PUBLIC:
+                out.append(f"line {n.lineno}: .flight.{n.attr}")
+            elif owner == "commands" and n.attr not in commands:
+                out.append(f"line {n.lineno}: .commands.{n.attr}")
+            if n.attr in INNER_PARTS:
+                out.append(f"line {n.lineno}: .{n.attr}")
+        elif isinstance(n, ast.Assign) and _chain_name(n.value) == "flight" and isinstance(n.value, ast.Attribute):
+            names = [_chain_name(t) for t in n.targets]
+            if any(name != "flight" for name in names):
+                out.append(f"line {n.lineno}: the flight stack aliased as {names}")
+    return out
+
+
+def _endpoint_trees():
+    import ast
+    return [(p.relative_to(ROOT).as_posix(), ast.parse(p.read_text())) for p in sorted(ENDPOINT_DIR.rglob("*.py"))]
+
+
+def test_the_endpoint_reads_only_the_status_and_calls_only_the_public_commands():
+    found = {path: bad for path, tree in _endpoint_trees() if (bad := endpoint_reach_throughs(tree))}
+    assert found == {}
+
+
+def test_the_reach_through_check_catches_one():
+    import ast
+    bad = ("def f(vs):\n    nav = vs.flight.nav\n    vs.flight.nav.set_mode(1)\n    g = vs.flight\n"
+           "    vs.flight.guidance.status.leg\n    vs.flight.commands._stack.nav\n    self.flight._status\n"
+           "    x.follower.mode\n")
+    found = sorted(endpoint_reach_throughs(ast.parse(bad)))
+    assert found == ["line 2: .flight.nav", "line 3: .flight.nav", "line 4: the flight stack aliased as ['g']",
+                     "line 5: .flight.guidance", "line 6: .commands._stack", "line 7: .flight._status",
+                     "line 8: .follower"], found
+    good = ("def f(vs):\n    st = vs.flight.status()\n    st.nav.home\n    vs.flight.commands.set_mode(1)\n"
+            "    vs.flight.commands.reset_jumps()\n    self.flight = flight\n    vs.flight.set_fence([], [])\n")
+    assert endpoint_reach_throughs(ast.parse(good)) == []
+
+
+def test_the_endpoint_has_no_class_over_350_lines_and_no_function_over_60():
+    found = {path: bad for path, tree in _endpoint_trees() if (bad := oversized(tree))}
+    assert found == {}

@@ -20,7 +20,7 @@ from .validate import check_command, check_mission_item, check_position_target
 
 def _heartbeat(vs, m, link, peer, now):
     if m.get_srcSystem() == vs.p["SYSID_MYGCS"]:
-        vs.flight.nav.gcs_heartbeat()          # the GCS failsafe's clock (navigation/failsafe.py)
+        vs.flight.commands.gcs_heartbeat()          # the GCS failsafe's clock (navigation/failsafe.py)
     return []
 
 
@@ -74,7 +74,7 @@ def _param(vs, m, link, peer, now):
 def _set_mode(vs, m, link, peer, now):
     mode = MODE_OF.get(int(m.custom_mode))
     ok = mode is not None and int(m.base_mode) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and \
-        vs.flight.nav.set_mode(mode)
+        vs.flight.commands.set_mode(mode)
     # ArduPilot acknowledges SET_MODE with a COMMAND_ACK for command 11
     return [(link, peer, mav.MAVLink_command_ack_message(mav.MAVLINK_MSG_ID_SET_MODE,
                                                          mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_FAILED,

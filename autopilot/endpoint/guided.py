@@ -39,17 +39,17 @@ IGN_ACC = 64 | 128 | 256
 IGN_YAW, IGN_YAW_RATE = 1024, 2048
 
 
-def _refuse(nav, text: str) -> None:
-    nav.refuse(f"Guided: {text}")
+def _refuse(cmd, text: str) -> None:
+    cmd.refuse(f"Guided: {text}")
 
 
-def _yaw_target(nav, mask: int, yaw: float, yaw_rate: float, relative: bool):
+def _yaw_target(st, mask: int, yaw: float, yaw_rate: float, relative: bool):
     """-> (YawTarget or None, error text or None)."""
     if not mask & IGN_YAW:
         if not math.isfinite(yaw):
             return None, "yaw is not a number"
         if relative:
-            psi = wrap_pi(nav.m.psi - yaw)           # NED yaw is clockwise, ENU counter-clockwise
+            psi = wrap_pi(st.meas.psi - yaw)           # NED yaw is clockwise, ENU counter-clockwise
         else:
             psi = yaw_ned_to_enu(yaw)
         return YawTarget(YAW_FIXED, psi_rad=psi), None
@@ -61,47 +61,47 @@ def _yaw_target(nav, mask: int, yaw: float, yaw_rate: float, relative: bool):
 
 
 def _guided_ready(vs) -> bool:
-    nav = vs.flight.nav
-    if nav.mode is not Mode.GUIDED:
-        _refuse(nav, f"position targets are flown in GUIDED only (mode {nav.mode.value})")
+    cmd, st = vs.flight.commands, vs.flight.status()
+    if st.nav.mode is not Mode.GUIDED:
+        _refuse(cmd, f"position targets are flown in GUIDED only (mode {st.nav.mode.value})")
         return False
-    if nav.m is None:
-        _refuse(nav, "no position yet")
+    if st.meas is None:
+        _refuse(cmd, "no position yet")
         return False
     return True
 
 
-def _fly(nav, mask, pos, vel, yaw_t) -> None:
+def _fly(cmd, st, mask, pos, vel, yaw_t) -> None:
     """pos (x, y, z) ENU or None, vel (vx, vy, vz) ENU or None."""
     if pos is not None:
-        nav.guided_position(*pos, yaw=yaw_t)
+        cmd.guided_position(*pos, yaw=yaw_t)
     elif vel is not None:
-        nav.guided_velocity(*vel, yaw=yaw_t)
+        cmd.guided_velocity(*vel, yaw=yaw_t)
     elif yaw_t is not None:
-        nav.guided_yaw(yaw_t)
+        cmd.guided_yaw(yaw_t)
     elif (mask & IGN_ACC) != IGN_ACC:
-        _refuse(nav, "acceleration targets are not supported")
+        _refuse(cmd, "acceleration targets are not supported")
     else:
-        if nav.armed and not nav.landed:
-            nav.hold_here()
-        _refuse(nav, "target ignores every field: stopping")
+        if st.armed and not st.landed:
+            cmd.hold_here()
+        _refuse(cmd, "target ignores every field: stopping")
 
 
 def handle_local(vs, m) -> None:
     """SET_POSITION_TARGET_LOCAL_NED."""
     if not _guided_ready(vs):
         return
-    nav = vs.flight.nav
+    cmd, st = vs.flight.commands, vs.flight.status()
     frame = int(m.coordinate_frame)
     if frame not in LOCAL_FRAMES:
-        _refuse(nav, f"frame {frame} not supported (LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED)")
+        _refuse(cmd, f"frame {frame} not supported (LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED)")
         return
     mask = int(m.type_mask)
-    cur = nav.m
+    cur = st.meas
     body = frame in (FRAME_BODY_NED, FRAME_BODY_OFFSET_NED)
-    yaw_t, err = _yaw_target(nav, mask, m.yaw, m.yaw_rate, frame == FRAME_BODY_OFFSET_NED)
+    yaw_t, err = _yaw_target(st, mask, m.yaw, m.yaw_rate, frame == FRAME_BODY_OFFSET_NED)
     if err:
-        _refuse(nav, err)
+        _refuse(cmd, err)
         return
     pos = vel = None
     if (mask & (IGN_X | IGN_Y | IGN_Z)) != (IGN_X | IGN_Y | IGN_Z):
@@ -109,54 +109,54 @@ def handle_local(vs, m) -> None:
         e = 0.0 if mask & IGN_Y else m.y
         d = 0.0 if mask & IGN_Z else m.z
         if not all(math.isfinite(v) for v in (n, e, d)):
-            _refuse(nav, "position is not a number")
+            _refuse(cmd, "position is not a number")
             return
         if frame == FRAME_LOCAL_NED:
             x, y, z = ned_to_enu(n, e, d)
-            z += nav.home[2]                                   # z: altitude above home
+            z += st.nav.home[2]                                   # z: altitude above home
             # MAVLink x is north (ENU y), y is east (ENU x)
             pos = (cur.x if mask & IGN_Y else x, cur.y if mask & IGN_X else y,
-                   cur_z(nav) if mask & IGN_Z else z)
+                   cur_z(st) if mask & IGN_Z else z)
         else:
             dx, dy, dz = heading_ned_to_enu(n, e, d, cur.psi) if body else ned_to_enu(n, e, d)
-            pos = (cur.x + dx, cur.y + dy, cur_z(nav) + dz)
+            pos = (cur.x + dx, cur.y + dy, cur_z(st) + dz)
     elif (mask & (IGN_VX | IGN_VY | IGN_VZ)) != (IGN_VX | IGN_VY | IGN_VZ):
         vn = 0.0 if mask & IGN_VX else m.vx
         ve = 0.0 if mask & IGN_VY else m.vy
         vd = 0.0 if mask & IGN_VZ else m.vz
         if not all(math.isfinite(v) for v in (vn, ve, vd)):
-            _refuse(nav, "velocity is not a number")
+            _refuse(cmd, "velocity is not a number")
             return
         vel = heading_ned_to_enu(vn, ve, vd, cur.psi) if body else ned_to_enu(vn, ve, vd)
-    _fly(nav, mask, pos, vel, yaw_t)
+    _fly(cmd, st, mask, pos, vel, yaw_t)
 
 
 def handle_global(vs, m) -> None:
     """SET_POSITION_TARGET_GLOBAL_INT."""
     if not _guided_ready(vs):
         return
-    nav = vs.flight.nav
+    cmd, st = vs.flight.commands, vs.flight.status()
     frame = int(m.coordinate_frame)
     if frame not in GLOBAL_ABS | GLOBAL_REL:
-        _refuse(nav, f"frame {frame} not supported (GLOBAL_INT, GLOBAL_RELATIVE_ALT_INT, GLOBAL_TERRAIN_ALT_INT)")
+        _refuse(cmd, f"frame {frame} not supported (GLOBAL_INT, GLOBAL_RELATIVE_ALT_INT, GLOBAL_TERRAIN_ALT_INT)")
         return
     if vs.origin is None:
-        _refuse(nav, "no origin yet")
+        _refuse(cmd, "no origin yet")
         return
     mask = int(m.type_mask)
-    cur = nav.m
-    yaw_t, err = _yaw_target(nav, mask, m.yaw, m.yaw_rate, False)
+    cur = st.meas
+    yaw_t, err = _yaw_target(st, mask, m.yaw, m.yaw_rate, False)
     if err:
-        _refuse(nav, err)
+        _refuse(cmd, err)
         return
     pos = vel = None
     if (mask & (IGN_X | IGN_Y | IGN_Z)) != (IGN_X | IGN_Y | IGN_Z):
         lat, lon = int(m.lat_int), int(m.lon_int)
         if not mask & IGN_X and not -90 * 10 ** 7 <= lat <= 90 * 10 ** 7:
-            _refuse(nav, f"latitude {lat * 1e-7} out of range")
+            _refuse(cmd, f"latitude {lat * 1e-7} out of range")
             return
         if not mask & IGN_Y and not -180 * 10 ** 7 <= lon <= 180 * 10 ** 7:
-            _refuse(nav, f"longitude {lon * 1e-7} out of range")
+            _refuse(cmd, f"longitude {lon * 1e-7} out of range")
             return
         lat_d, lon_d = lat * 1e-7, lon * 1e-7
         if mask & (IGN_X | IGN_Y):                  # an ignored one: where the vehicle is
@@ -165,28 +165,28 @@ def handle_global(vs, m) -> None:
             lon_d = clon if mask & IGN_Y else lon_d
         x, y = vs.origin.to_enu(lat_d, lon_d)
         if mask & IGN_Z:
-            z = cur_z(nav)
+            z = cur_z(st)
         else:
             alt = float(m.alt)
             if not math.isfinite(alt):
-                _refuse(nav, "altitude is not a number")
+                _refuse(cmd, "altitude is not a number")
                 return
-            z = alt - vs.origin.alt_m if frame in GLOBAL_ABS else alt + nav.home[2]
+            z = alt - vs.origin.alt_m if frame in GLOBAL_ABS else alt + st.nav.home[2]
         pos = (x, y, z)
     elif (mask & (IGN_VX | IGN_VY | IGN_VZ)) != (IGN_VX | IGN_VY | IGN_VZ):
         vn = 0.0 if mask & IGN_VX else m.vx
         ve = 0.0 if mask & IGN_VY else m.vy
         vd = 0.0 if mask & IGN_VZ else m.vz
         if not all(math.isfinite(v) for v in (vn, ve, vd)):
-            _refuse(nav, "velocity is not a number")
+            _refuse(cmd, "velocity is not a number")
             return
         vel = ned_to_enu(vn, ve, vd)
-    _fly(nav, mask, pos, vel, yaw_t)
+    _fly(cmd, st, mask, pos, vel, yaw_t)
 
 
-def cur_z(nav) -> float:
+def cur_z(st) -> float:
     """The altitude target kept for an ignored z: the current hold or leg height, else
     where the vehicle is."""
-    tgt = nav.target
+    tgt = st.nav.target
     z = getattr(tgt, "z_m", math.nan)
-    return z if isinstance(z, float) and math.isfinite(z) else nav.m.z
+    return z if isinstance(z, float) and math.isfinite(z) else st.meas.z

@@ -77,7 +77,7 @@ class MissionStore:
         """Home's altitude AMSL (None before the origin is known): absolute mission
         altitudes below it are refused at upload."""
         o = self.vs.origin
-        return None if o is None else o.alt_m + self.vs.flight.nav.home[2]
+        return None if o is None else o.alt_m + self.vs.flight.status().nav.home[2]
 
     def items_of(self, mission_type: int):
         if mission_type == MISSION:
@@ -86,7 +86,7 @@ class MissionStore:
 
     def _home_item(self) -> Item:
         o = self.vs.origin or GeoOrigin(0, 0, 0)
-        hx, hy, hz = self.vs.flight.nav.home
+        hx, hy, hz = self.vs.flight.status().nav.home
         lat, lon = o.to_latlon(hx, hy)
         return home_item(o, lat, lon, o.alt_m + hz)
 
@@ -108,8 +108,9 @@ class MissionStore:
     def set_current(self, m):
         """MISSION_SET_CURRENT -> [MISSION_CURRENT]; a seq that is no item gets a
         STATUSTEXT and the current one back."""
-        nav = self.vs.flight.nav
+        nav = self.vs.flight.commands
         seq = int(m.seq)
         if not nav.set_current(index_of(max(seq, 1))):
-            nav.refuse(f"Mission: no item {seq} (1..{len(nav.mission)})" if nav.mission else "Mission: no mission")
+            n = self.vs.flight.status().nav.mission_count
+            nav.refuse(f"Mission: no item {seq} (1..{n})" if n else "Mission: no mission")
         return [self.vs.streams.mission_current()]

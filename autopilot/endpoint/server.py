@@ -230,7 +230,7 @@ class VehicleServer:
     def setup_signing(self, m) -> None:
         """SETUP_SIGNING: refused while armed (as ArduPilot); unsigned only while no key
         is set (the GUARDED rule above); an all-zero key turns signing off."""
-        if self.flight.armed:
+        if self.flight.status().armed:
             self.refuse("SETUP_SIGNING refused: disarm first", Severity.WARNING)
             return
         key = bytes(m.secret_key)

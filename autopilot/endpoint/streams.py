@@ -258,7 +258,7 @@ class Streams:
         """Every measurement (for the derived IMU figures), and the simulator's IMU
         sample when there is one (vibration from the simulated accelerations)."""
         self.imu_est.update(m)
-        s = getattr(self.vs.flight, "imu", None)
+        s = self.vs.flight.imu          # (the sample itself: a status every step would cost the lockstep)
         if s is not None and s is not self._imu_seen:
             self._imu_seen = s
             self.imu_vibe.update(s.t, (s.ax_mps2, s.ay_mps2, s.az_mps2))
@@ -364,8 +364,12 @@ class Streams:
     def _us(self) -> int:
         return clamp_int(self.vs.t_sim * 1e6, 0, 2 ** 64 - 1) if math.isfinite(self.vs.t_sim) else 0
 
+    def _st(self):
+        """The flight stack's published status (flight.py FlightStatus)."""
+        return self.vs.flight.status()
+
     def heartbeat(self):
-        st = self.vs.flight.nav.status()
+        st = self._st().nav_status
         base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
         if st.mode is not Mode.STABILIZE:
             base |= mav.MAV_MODE_FLAG_GUIDED_ENABLED
@@ -380,7 +384,8 @@ class Streams:
                    mav.MAV_SYS_STATUS_SENSOR_3D_MAG | mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE |
                    mav.MAV_SYS_STATUS_SENSOR_GPS | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS |
                    mav.MAV_SYS_STATUS_PREARM_CHECK)
-        nst = self.vs.flight.nav.status()
+        fs = self._st()
+        nst = fs.nav_status
         healthy = sensors if self.vs.meas is not None else 0
         if not nst.prearm_ok:
             healthy &= ~mav.MAV_SYS_STATUS_PREARM_CHECK
@@ -393,11 +398,11 @@ class Streams:
             healthy |= mav.MAV_SYS_STATUS_GEOFENCE
         # obstacle avoidance: present with exclusion zones, enabled with AVD_ENABLE,
         # unhealthy when no path was found (the vehicle then holds in LOITER)
-        if self.vs.flight.obstacles:
+        if fs.has_obstacles:
             sensors |= mav.MAV_SYS_STATUS_OBSTACLE_AVOIDANCE
             if not nst.no_path:
                 healthy |= mav.MAV_SYS_STATUS_OBSTACLE_AVOIDANCE
-        p = self.vs.flight.p
+        p = self.vs.p
         enabled = sensors if p["AVD_ENABLE"] or p["AVOID_ENABLE"] & 1 else \
             sensors & ~mav.MAV_SYS_STATUS_OBSTACLE_AVOIDANCE
         if not nst.fence_enabled:
@@ -408,8 +413,8 @@ class Streams:
 
     def _battery(self):
         """(volts, amps, consumed mAh, % remaining): the simulator's measurement
-        (flight.battery, BatteryState) when it sends one, else the endpoint's estimate."""
-        s = getattr(self.vs.flight, "battery", None)
+        (FlightStatus.battery, BatteryState) when it sends one, else the endpoint's estimate."""
+        s = self._st().battery
         if s is not None:
             return s.voltage_v, s.current_a, s.consumed_mah, s.remaining_pct
         b = self.vs.battery
@@ -455,7 +460,7 @@ class Streams:
         hdg = _i(round(math.degrees(_yaw(m.psi)) * 100) % 36000 if math.isfinite(m.psi) else 65535, U16)
         return mav.MAVLink_global_position_int_message(
             self._ms(), _deg7(lat), _deg7(lon), _i(_round((vs.origin.alt_m + m.z) * 1000)),
-            _i(_round((m.z - vs.flight.nav.home[2]) * 1000)), _i(vx * 100, I16), _i(vy * 100, I16),
+            _i(_round((m.z - self._st().nav.home[2]) * 1000)), _i(vx * 100, I16), _i(vy * 100, I16),
             _i(vz * 100, I16), hdg)
 
     def gps_raw(self):
@@ -473,7 +478,7 @@ class Streams:
                                                12 if m.pos_valid else 0)
 
     def extended_sys_state(self):
-        st = self.vs.flight.nav.status()
+        st = self._st().nav_status
         return mav.MAVLink_extended_sys_state_message(mav.MAV_VTOL_STATE_UNDEFINED,
                                                       _LANDED.get(st.landed_state, mav.MAV_LANDED_STATE_UNDEFINED))
 
@@ -481,14 +486,15 @@ class Streams:
         """As GCS_MAVLINK::send_mission_current: total the items without home (the last
         one's seq), mission_state from AP_Mission's state (never PAUSED: ArduPilot has no
         such state), mission_mode 1 in AUTO only (Copter's current_mode_requires_mission)."""
-        nav = self.vs.flight.nav
-        n = len(nav.mission)
-        seq = seq_of(nav.seq.index) if n else 0
+        fs = self._st()
+        nav = fs.nav
+        n = nav.mission_count
+        seq = seq_of(nav.mission_index) if n else 0
         if n == 0:
             state = mav.MISSION_STATE_NO_MISSION
-        elif nav.seq.completed:
+        elif fs.mission_completed:
             state = mav.MISSION_STATE_COMPLETE
-        elif nav.seq.active:
+        elif nav.mission_active:
             state = mav.MISSION_STATE_ACTIVE
         else:                                   # uploaded, or stopped by leaving AUTO
             state = mav.MISSION_STATE_NOT_STARTED
@@ -502,7 +508,7 @@ class Streams:
             return None
         U = math.hypot(m.vx, m.vy)
         hdg = _i(round(math.degrees(_yaw(m.psi))) % 360 if math.isfinite(m.psi) else 0, I16)
-        thr = _i(_round(100 * sum(vs.flight.control.status.pwm) / 4), U16)
+        thr = _i(_round(100 * sum(self._st().control.pwm) / 4), U16)
         alt = (vs.origin.alt_m if vs.origin else 0.0) + m.z
         return mav.MAVLink_vfr_hud_message(U, U, hdg, thr, alt, m.vz)
 
@@ -511,22 +517,23 @@ class Streams:
         m = vs.meas
         if m is None:
             return None
-        g = vs.flight.guidance.status
-        c = vs.flight.control.status
+        fs = self._st()
+        g = fs.guidance
+        c = fs.control
         wp_dist = 0
         target = math.degrees(_yaw(c.psi_d))
         leg = g.leg
-        if leg is not None and isinstance(vs.flight.nav.target, FlyLeg):
+        if leg is not None and isinstance(fs.nav.target, FlyLeg):
             wp_dist = _i(math.hypot(leg.x1 - m.x, leg.y1 - m.y), U16)
             target = math.degrees(_yaw(math.atan2(leg.y1 - m.y, leg.x1 - m.x)))
         xtrack = leg.xtrack(m.x, m.y) if leg is not None else 0.0
         return mav.MAVLink_nav_controller_output_message(
             math.degrees(c.phi_d), math.degrees(-c.theta_d), _i(_round(math.degrees(_yaw(c.psi_d))), I16),
-            _i(_round(target), I16), wp_dist, g.z_target_m - m.z, vs.flight.nav.speed_mps - math.hypot(m.vx, m.vy),
+            _i(_round(target), I16), wp_dist, g.z_target_m - m.z, fs.nav.speed_mps - math.hypot(m.vx, m.vy),
             xtrack)
 
     def xtrack_est(self):
-        g = self.vs.flight.guidance.status
+        g = self._st().guidance
         if g.leg is None:
             return None
         return mav.MAVLink_named_value_float_message(self._ms(), b"xt_est", g.eps_hat_m)
@@ -534,11 +541,11 @@ class Streams:
     def avoid_state(self):
         """NAMED_VALUE_INT "avoid": 0 on the leg, 1 on a detour, 2 no path; + 4 while
         the safety layer limits the velocity (AVOID_*, within the last second)."""
-        vs = self.vs
-        st = AVOID_STATE.get(vs.flight.guidance.status.follow, 0) if isinstance(vs.flight.nav.target, FlyLeg) else 0
-        if vs.flight.nav.no_path:
+        fs = self._st()
+        st = AVOID_STATE.get(fs.guidance.follow, 0) if isinstance(fs.nav.target, FlyLeg) else 0
+        if fs.nav.no_path:
             st = 2
-        if vs.flight.safety_acting:
+        if fs.safety_acting:
             st |= SAFETY_ACTING
         return mav.MAVLink_named_value_int_message(self._ms(), b"avoid", st)
 
@@ -547,7 +554,7 @@ class Streams:
         if vs.origin is None:
             return None
         o = vs.origin
-        hx, hy, hz = vs.flight.nav.home
+        hx, hy, hz = self._st().nav.home
         lat, lon = _latlon(o, hx, hy)
         n, e, d = enu_to_ned(hx, hy, hz)
         return mav.MAVLink_home_position_message(_deg7(lat), _deg7(lon), _i(_round((o.alt_m + hz) * 1000)), n, e, d,
@@ -588,7 +595,7 @@ class Streams:
 
     def servo_output(self):
         """The four rotor commands as PWM: 1000 us (0) .. 2000 us (uc_max), servo 1..4."""
-        pwm = self.vs.flight.pwm
+        pwm = self._st().pwm
         us = [_i(1000 + 1000 * min(max(_f(u), 0.0), 1.0) if math.isfinite(_f(u)) else 1000, U16) for u in pwm]
         return mav.MAVLink_servo_output_raw_message(_i(self.vs.t_sim * 1e6 if math.isfinite(self.vs.t_sim) else 0,
                                                        U32) & 0xFFFFFFFF, 0, *us, *([0] * (16 - len(us))))
@@ -597,10 +604,11 @@ class Streams:
         """(x, y, z) ENU of the navigator's destination, the setpoint's velocity (ENU),
         vertical rate, yaw -> or None when the motors are off or idle."""
         vs = self.vs
-        tgt = vs.flight.nav.target
+        fs = self._st()
+        tgt = fs.nav.target
         if isinstance(tgt, (MotorsOff, MotorsIdle)) or vs.meas is None:
             return None
-        sp = vs.flight.guidance.sp
+        sp = fs.setpoint
         if isinstance(tgt, FlyLeg):
             x, y = tgt.x1_m, tgt.y1_m
         elif isinstance(tgt, (TakeOff, HoldAt)):
@@ -646,7 +654,7 @@ class Streams:
         vs = self.vs
         if vs.meas is None:
             return None
-        c = vs.flight.control.status
+        c = self._st().control
         q = euler_to_quat(*_att(c.phi_d, c.theta_d, c.psi_d))
         p = vs.p
         umax = 4.0 * p["VEH_KM"] * p["VEH_UC_MAX"]
@@ -655,7 +663,7 @@ class Streams:
                 mav.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
         return mav.MAVLink_attitude_target_message(self._ms(), mask, list(q), 0, 0, 0, thrust)
 
-    # -- inertial and air data (flight.imu from the simulator, else derived) ------------------
+    # -- inertial and air data (the simulator's ImuSample, else derived) ----------------------
     def _imu(self):
         """(accel body m/s^2, gyro body rad/s, pressure Pa, temperature C) from the
         simulator's ImuSample when it sends one, else derived from the measurement."""
@@ -663,7 +671,7 @@ class Streams:
         m = vs.meas
         if m is None:
             return None
-        s = getattr(vs.flight, "imu", None)
+        s = self._st().imu
         if s is not None:
             return ((s.ax_mps2, s.ay_mps2, s.az_mps2), (s.gx_radps, s.gy_radps, s.gz_radps), s.pressure_pa,
                     s.temperature_c)
@@ -714,7 +722,7 @@ class Streams:
         vs = self.vs
         if vs.meas is None:
             return None
-        meter = self.imu_vibe if getattr(vs.flight, "imu", None) is not None else self.imu_est.vibe
+        meter = self.imu_vibe if self._st().imu is not None else self.imu_est.vibe
         vib = meter.value()
         return mav.MAVLink_vibration_message(self._us(), *vib, 0, 0, 0)
 

@@ -64,7 +64,7 @@ def _send_banner(vs, m, is_int, after):
 def _reboot(vs, m, is_int, after):
     """param1 1 (reboot) or 3 (to the bootloader: the same here) while disarmed: the
     vehicle re-reads its storage and re-initialises after the ACK; links stay."""
-    if vs.flight.armed:
+    if vs.flight.status().armed:
         vs.refuse("Reboot refused: disarm first")
         return R.MAV_RESULT_FAILED
     if m.param1 not in (1.0, 3.0):
