@@ -1,8 +1,8 @@
 """Telemetry (docs/contract.md §4.2): the message builders, reading the measurement and
-the stages' typed statuses (never their internals), and the stream rates of each link
-in sim time: ArduCopter's stream groups (SRn_* parameters, REQUEST_DATA_STREAM) with
-per-message overrides (SET_MESSAGE_INTERVAL). A new telemetry message: a builder here,
-in `_builders`, and its group in GROUPS (or a default rate in UNGROUPED_RATES).
+the flight stack's published status (flight.py FlightStatus, never its internals); the
+stream rates of each link are rates.py's. A new telemetry message: a builder here (or in
+inertial_messages.py, target_messages.py), in `_builders`, and its group in rates.py
+GROUPS (or a default rate in UNGROUPED_RATES).
 
 Every builder copes with any measurement (NaN, inf, values beyond a field's range):
 integers go through `_i` (clamped to the field's type), and the wire's `fit` catches
@@ -12,16 +12,22 @@ from __future__ import annotations
 
 import math
 
-from ..common.frames import GRAVITY_MPS2, enu_to_ned, rates_enu_to_ned, yaw_enu_to_ned
-from ..common.messages import (AVOID, COURSE, DONE, NO_PATH, PATH, FlyLeg, HoldAt, LandAt, MotorsIdle,
-                               MotorsOff, TakeOff)
+from ..common.frames import enu_to_ned, rates_enu_to_ned
+from ..common.messages import AVOID, DONE, NO_PATH, PATH, FlyLeg
 from ..common.modes import LandedState, Mode
-from ..estimation.imu import ImuEstimate, VibeMeter, world_to_body
+from ..estimation.imu import world_to_body  # noqa: F401 (re-exported: its old home)
 from ..mavlink.dialect import mav
 from ..mavlink.items import seq_of
 from ..mavlink.modes import CUSTOM_MODE
 from ..mavlink.wire import clamp_int
-from ..params import SR_DEFAULTS
+from .fields import I16, U16, U32, MessageBuilder, _att, _deg7, _f, _i, _latlon, _round, _yaw
+from .fields import euler_rates_to_body, euler_to_quat, isa_pressure_pa  # noqa: F401 (re-exported: their old home)
+from .inertial_messages import InertialMessages
+from .rates import (DATA_STREAM_GROUP, DEFAULT_RATES, GROUP_DEFAULT_HZ, GROUP_OF, GROUPS, SR_LINKS,  # noqa: F401 (re-exported)
+                    UNGROUPED_RATES, LinkRates, StreamSchedule)
+from .target_messages import TargetMessages
+
+M = mav
 
 VERSION = (4, 6, 0)   # reported as an ArduCopter-compatible flight_sw_version (DEV)
 
@@ -37,46 +43,6 @@ CAPABILITIES = (mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav.MAV_PROTOCOL_CAPABILI
                 mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED |
                 mav.MAV_PROTOCOL_CAPABILITY_FTP)
 
-M = mav
-# ArduCopter's stream groups (GCS_MAVLink_Copter.cpp), restricted to what uqh sends;
-# SRn_<GROUP> (Hz) sets every message of a group on link n, as REQUEST_DATA_STREAM does
-GROUPS = {
-    "RAW_SENS": (M.MAVLINK_MSG_ID_RAW_IMU, M.MAVLINK_MSG_ID_SCALED_PRESSURE),
-    "EXT_STAT": (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_MISSION_CURRENT, M.MAVLINK_MSG_ID_GPS_RAW_INT,
-                 M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, M.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT),
-    "RC_CHAN": (M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, M.MAVLINK_MSG_ID_RC_CHANNELS),
-    "RAW_CTRL": (),
-    "POSITION": (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
-    "EXTRA1": (M.MAVLINK_MSG_ID_ATTITUDE,),
-    "EXTRA2": (M.MAVLINK_MSG_ID_VFR_HUD,),
-    "EXTRA3": (M.MAVLINK_MSG_ID_SYSTEM_TIME, M.MAVLINK_MSG_ID_BATTERY_STATUS, M.MAVLINK_MSG_ID_EKF_STATUS_REPORT,
-               M.MAVLINK_MSG_ID_VIBRATION),
-    "PARAMS": (),        # the parameter list has its own pacing (parameters.py)
-    "ADSB": (),
-}
-# uqh's defaults for SRn_* (Hz, params.py): the rates of the contract; ArduCopter's
-# are 0 (its ground stations ask for streams at connect, as MAVProxy and Mission Planner do)
-GROUP_DEFAULT_HZ = SR_DEFAULTS
-GROUP_OF = {mid: g for g, mids in GROUPS.items() for mid in mids}
-# REQUEST_DATA_STREAM's MAV_DATA_STREAM ids -> groups (0 = all but PARAMS)
-DATA_STREAM_GROUP = {M.MAV_DATA_STREAM_RAW_SENSORS: "RAW_SENS", M.MAV_DATA_STREAM_EXTENDED_STATUS: "EXT_STAT",
-                     M.MAV_DATA_STREAM_RC_CHANNELS: "RC_CHAN", M.MAV_DATA_STREAM_RAW_CONTROLLER: "RAW_CTRL",
-                     M.MAV_DATA_STREAM_POSITION: "POSITION", M.MAV_DATA_STREAM_EXTRA1: "EXTRA1",
-                     M.MAV_DATA_STREAM_EXTRA2: "EXTRA2", M.MAV_DATA_STREAM_EXTRA3: "EXTRA3"}
-SR_LINKS = 4              # SR0_* .. SR3_*: the first four --gcs links
-# streamed outside ArduCopter's groups (Hz of sim time); 0: on request only
-UNGROUPED_RATES = {
-    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
-    M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
-    M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 10.0,   # "xt_est": the EKF prediction of Eq. 5
-    M.MAVLINK_MSG_ID_NAMED_VALUE_INT: 4.0,      # "avoid": 1 while a detour is flown, 2 no path, +4 safety layer
-    M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 0.0,
-    M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 0.0,
-    M.MAVLINK_MSG_ID_SCALED_IMU: 0.0,
-}
-# the default rate of each streamed message with the default SRn_* values (the contract)
-DEFAULT_RATES = {**{mid: float(GROUP_DEFAULT_HZ[g]) for mid, g in GROUP_OF.items()},
-                 **{k: v for k, v in UNGROUPED_RATES.items() if v > 0}}
 
 AVOID_STATE = {PATH: 0, DONE: 0, AVOID: 1, NO_PATH: 2}
 SAFETY_ACTING = 4        # "avoid" bit: the safety layer under the planner is limiting
@@ -84,129 +50,17 @@ SAFETY_ACTING = 4        # "avoid" bit: the safety layer under the planner is li
 _LANDED = {LandedState.ON_GROUND: mav.MAV_LANDED_STATE_ON_GROUND, LandedState.TAKEOFF: mav.MAV_LANDED_STATE_TAKEOFF,
            LandedState.IN_AIR: mav.MAV_LANDED_STATE_IN_AIR, LandedState.LANDING: mav.MAV_LANDED_STATE_LANDING}
 
-# EKF_STATUS_REPORT flags
-EKF_ATTITUDE = mav.EKF_ATTITUDE
-EKF_GOOD_POSITION = (mav.EKF_VELOCITY_HORIZ | mav.EKF_VELOCITY_VERT | mav.EKF_POS_HORIZ_REL |
-                     mav.EKF_POS_VERT_ABS | mav.EKF_PRED_POS_HORIZ_REL)
-EKF_GOOD_ABSOLUTE = mav.EKF_POS_HORIZ_ABS | mav.EKF_PRED_POS_HORIZ_ABS
-POS_GATE_M, VEL_GATE_MPS, YAW_GATE_RAD = 1.0, 1.0, 0.2   # EKF_STATUS_REPORT test-ratio scales
-
-# the earth field the magnetometer fields model (no magnetometer is simulated): NED
-# milligauss, about central Europe's
-MAG_NED_MGAUSS = (220.0, 5.0, 420.0)
-ISA_P0_PA, ISA_T0_C = 101325.0, 15.0
-
-I16, U16, I32, U32 = (-32768, 32767), (0, 65535), (-2 ** 31, 2 ** 31 - 1), (0, 2 ** 32 - 1)
-
-
-def _i(v, rng=I32) -> int:
-    return clamp_int(v, *rng)
-
-
-def _f(v: float) -> float:
-    """A float for a message field: anything that is not a number becomes NaN."""
-    try:
-        return float(v)
-    except (TypeError, ValueError, OverflowError):
-        return math.nan
-
-
-def _yaw(psi: float) -> float:
-    """The paper's yaw -> MAVLink yaw; NaN when it is not a number (the frames helper
-    needs a finite angle)."""
-    return yaw_enu_to_ned(psi) if math.isfinite(psi) else math.nan
-
-
-def _att(phi: float, theta: float, psi: float):
-    return phi, -theta, _yaw(psi)
-
-
-def _latlon(origin, x: float, y: float):
-    if math.isfinite(x) and math.isfinite(y):
-        return origin.to_latlon(x, y)
-    return math.nan, math.nan
-
-
-def _finite(*vals) -> bool:
-    return all(math.isfinite(v) for v in vals)
-
-
-def _deg7(v: float) -> int:
-    return clamp_int(round(v * 1e7) if math.isfinite(v) else v, *I32)
-
-
-def euler_to_quat(roll: float, pitch: float, yaw: float):
-    """NED Euler angles (ZYX) -> quaternion (w, x, y, z); identity when not numbers."""
-    if not _finite(roll, pitch, yaw):
-        return 1.0, 0.0, 0.0, 0.0
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
-
-
-def euler_rates_to_body(roll: float, pitch: float, droll: float, dpitch: float, dyaw: float):
-    """NED Euler-angle rates -> body rates (p, q, r)."""
-    if not _finite(roll, pitch):
-        return math.nan, math.nan, math.nan
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    return droll - dyaw * sp, dpitch * cr + dyaw * cp * sr, dyaw * cp * cr - dpitch * sr
-
-
-def isa_pressure_pa(alt_amsl_m: float) -> float:
-    """The ICAO standard atmosphere's static pressure at an altitude (troposphere)."""
-    h = min(max(alt_amsl_m, -1000.0), 11000.0)
-    return ISA_P0_PA * (1.0 - 2.25577e-5 * h) ** 5.25588
-
-
-class LinkRates:
-    """The stream schedule of one link: group rates (SRn_*), per-message overrides."""
-
-    def __init__(self, key, sr_index, params):
-        self.key = key
-        self.sr = sr_index
-        self.group_hz = {}
-        for g, d in GROUP_DEFAULT_HZ.items():
-            v = params.get(f"SR{sr_index}_{g}") if sr_index is not None and sr_index < SR_LINKS else None
-            self.group_hz[g] = float(v if v is not None else d)
-        self.override: dict[int, float] = {}
-        self.next: dict[int, float] = {}
-        self.next_any = -math.inf
-        self._active = None              # {msgid: period s} of what streams, cached
-
-    def changed(self) -> None:
-        self._active = None
-        self.next_any = -math.inf
-
-    def active(self, streamable) -> dict:
-        if self._active is None:
-            self._active = {mid: 1.0 / r for mid in streamable if (r := self.rate(mid)) > 0}
-        return self._active
-
-    def rate(self, mid: int) -> float:
-        r = self.override.get(mid)
-        if r is not None:
-            return r
-        g = GROUP_OF.get(mid)
-        if g is not None:
-            return self.group_hz[g]
-        return UNGROUPED_RATES.get(mid, 0.0)
-
-
-
-class Streams:
-    """Builders and rates. `vs` is the VehicleServer (flight stack, origin, measurement)."""
+class Streams(MessageBuilder):
+    """The telemetry of the links: the message builders (here, inertial_messages.py,
+    target_messages.py) and the stream schedule (rates.py, `schedule`), kept apart.
+    `vs` is the VehicleServer (measurement, origin, sim time, the flight stack's status)."""
 
     def __init__(self, vs):
-        self.vs = vs
-        self.links: dict = {}             # link key -> LinkRates
-        self.next_any = -math.inf
-        self.imu_est = ImuEstimate()
-        self.imu_vibe = VibeMeter()       # from the simulator's ImuSample
-        self._imu_seen = None
+        super().__init__(vs)
+        self.inertial = InertialMessages(vs)
+        self.targets = TargetMessages(vs)
         self.errors: dict[int, int] = {}  # builder failures per message id
+        i, tg = self.inertial, self.targets
         self._builders = {
             M.MAVLINK_MSG_ID_HEARTBEAT: self.heartbeat,
             M.MAVLINK_MSG_ID_SYS_STATUS: self.sys_status,
@@ -224,19 +78,41 @@ class Streams:
             M.MAVLINK_MSG_ID_GPS_RAW_INT: self.gps_raw,
             M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: self.xtrack_est,
             M.MAVLINK_MSG_ID_NAMED_VALUE_INT: self.avoid_state,
-            M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: self.ekf_status,
+            M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: i.ekf_status,
             M.MAVLINK_MSG_ID_RC_CHANNELS: self.rc_channels,
             M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: self.servo_output,
-            M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: self.position_target_local,
-            M.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT: self.position_target_global,
-            M.MAVLINK_MSG_ID_ATTITUDE_TARGET: self.attitude_target,
-            M.MAVLINK_MSG_ID_VIBRATION: self.vibration,
-            M.MAVLINK_MSG_ID_RAW_IMU: self.raw_imu,
-            M.MAVLINK_MSG_ID_SCALED_IMU: self.scaled_imu,
-            M.MAVLINK_MSG_ID_SCALED_PRESSURE: self.scaled_pressure,
+            M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: tg.position_target_local,
+            M.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT: tg.position_target_global,
+            M.MAVLINK_MSG_ID_ATTITUDE_TARGET: tg.attitude_target,
+            M.MAVLINK_MSG_ID_VIBRATION: i.vibration,
+            M.MAVLINK_MSG_ID_RAW_IMU: i.raw_imu,
+            M.MAVLINK_MSG_ID_SCALED_IMU: i.scaled_imu,
+            M.MAVLINK_MSG_ID_SCALED_PRESSURE: i.scaled_pressure,
         }
         self.streamable = [mid for mid in self._builders
                            if mid not in (M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)]
+        self.schedule = StreamSchedule(lambda: vs.p, self._builders, self.streamable)
+        # the schedule's interface, as the server and the commands use it
+        sc = self.schedule
+        self.add_link, self.link, self.reset_rates = sc.add_link, sc.link, sc.reset_rates
+        self.set_interval, self.interval_us, self.request_data_stream = \
+            sc.set_interval, sc.interval_us, sc.request_data_stream
+        self.observe, self.ekf_status = self.inertial.observe, self.inertial.ekf_status
+
+    @property
+    def links(self) -> dict:
+        return self.schedule.links
+
+    @property
+    def next_any(self) -> float:
+        return self.schedule.next_any
+
+    def due(self, t_sim: float):
+        """The streamed messages due at sim time t_sim -> [(link key, message)] (none
+        before the first measurement)."""
+        if self.vs.meas is None:
+            return []
+        return self.schedule.due(t_sim, self.build)
 
     def builder(self, msgid: int):
         return self._builders.get(msgid)
@@ -254,120 +130,7 @@ class Streams:
             self.vs.report_error(f"building message {msgid}", e)
             return None
 
-    def observe(self, m) -> None:
-        """Every measurement (for the derived IMU figures), and the simulator's IMU
-        sample when there is one (vibration from the simulated accelerations)."""
-        self.imu_est.update(m)
-        s = self.vs.flight.imu          # (the sample itself: a status every step would cost the lockstep)
-        if s is not None and s is not self._imu_seen:
-            self._imu_seen = s
-            self.imu_vibe.update(s.t, (s.ax_mps2, s.ay_mps2, s.az_mps2))
-
-    # -- rates -----------------------------------------------------------------------------
-    def add_link(self, key, sr_index) -> LinkRates:
-        lr = LinkRates(key, sr_index, self.vs.p)
-        self.links[key] = lr
-        self.next_any = -math.inf
-        return lr
-
-    def link(self, key) -> LinkRates:
-        lr = self.links.get(key)
-        if lr is None:
-            if None in self.links and len(self.links) == 1:
-                return self.links[None]          # one unnamed link (tests, one-link use)
-            lr = self.add_link(key, len(self.links))
-        return lr
-
-    def reset_rates(self) -> None:
-        """At boot and reboot: every link's rates from its SRn_* parameters."""
-        for key, lr in list(self.links.items()):
-            self.links[key] = LinkRates(key, lr.sr, self.vs.p)
-        self.next_any = -math.inf
-
-    def set_interval(self, msgid: int, interval_us: float, link=None) -> bool:
-        """SET_MESSAGE_INTERVAL on a link: < 0 stops, 0 the default rate, else the
-        period (us)."""
-        if msgid not in self._builders or msgid == M.MAVLINK_MSG_ID_HEARTBEAT:
-            return False
-        lr = self.link(link)
-        if interval_us < 0:
-            lr.override[msgid] = 0.0
-        elif interval_us == 0:
-            lr.override.pop(msgid, None)
-        else:
-            lr.override[msgid] = 1e6 / interval_us
-        lr.next.pop(msgid, None)
-        lr.changed()
-        self.next_any = -math.inf
-        return True
-
-    def interval_us(self, msgid: int, link=None) -> int:
-        if msgid == M.MAVLINK_MSG_ID_HEARTBEAT:
-            return 1_000_000
-        rate = self.link(link).rate(msgid) if msgid in self._builders else 0.0
-        return clamp_int(1e6 / rate, 1, 2 ** 31 - 1) if rate > 0 else -1
-
-    def request_data_stream(self, stream_id: int, rate_hz: int, start: bool, link=None):
-        """REQUEST_DATA_STREAM: a group's rate (ALL: every group but PARAMS), replacing the
-        per-message intervals of its messages -> [(group, Hz)] changed, or None for an
-        unknown stream."""
-        lr = self.link(link)
-        hz = float(rate_hz) if start else 0.0
-        if stream_id == M.MAV_DATA_STREAM_ALL:
-            groups = [g for g in GROUPS if g != "PARAMS"]
-        elif stream_id in DATA_STREAM_GROUP:
-            groups = [DATA_STREAM_GROUP[stream_id]]
-        else:
-            return None
-        for g in groups:
-            lr.group_hz[g] = hz
-            for mid in GROUPS[g]:
-                lr.override.pop(mid, None)
-                lr.next.pop(mid, None)
-        lr.changed()
-        self.next_any = -math.inf
-        return [(g, hz) for g in groups]
-
-    def due(self, t_sim: float):
-        """The streamed messages due at sim time t_sim -> [(link key, message)]; a
-        message due on several links is built once."""
-        out = []
-        if self.vs.meas is None or t_sim < self.next_any:
-            return out
-        if not self.links:
-            self.add_link(None, 0)
-        built = {}
-        nxt_all = math.inf
-        for key, lr in self.links.items():
-            if t_sim >= lr.next_any:
-                nxt_link = math.inf
-                nexts = lr.next
-                for mid, period in lr.active(self.streamable).items():
-                    nxt = nexts.get(mid, -math.inf)
-                    if t_sim >= nxt:
-                        nxt = max(nxt + period, t_sim) if nxt > -math.inf else t_sim + period
-                        nexts[mid] = nxt
-                        msg = built[mid] if mid in built else built.setdefault(mid, self.build(mid))
-                        if msg is not None:
-                            out.append((key, msg))
-                    if nxt < nxt_link:
-                        nxt_link = nxt
-                lr.next_any = nxt_link
-            nxt_all = min(nxt_all, lr.next_any)
-        self.next_any = nxt_all
-        return out
-
     # -- builders --------------------------------------------------------------------------
-    def _ms(self) -> int:
-        return _i(self.vs.t_sim * 1000, U32) if math.isfinite(self.vs.t_sim) else 0
-
-    def _us(self) -> int:
-        return clamp_int(self.vs.t_sim * 1e6, 0, 2 ** 64 - 1) if math.isfinite(self.vs.t_sim) else 0
-
-    def _st(self):
-        """The flight stack's published status (flight.py FlightStatus)."""
-        return self.vs.flight.status()
-
     def heartbeat(self):
         st = self._st().nav_status
         base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
@@ -566,28 +329,6 @@ class Streams:
         return mav.MAVLink_autopilot_version_message(CAPABILITIES, sw, 0, 0, 0, b"uqh00000", b"\0" * 8,
                                                      b"\0" * 8, 0, 0, 0x0155C1D0, b"\0" * 18)
 
-    # -- estimator, RC, outputs, targets -----------------------------------------------------
-    def ekf_status(self):
-        """The estimator's state as EKF_STATUS_REPORT flags: attitude always measured;
-        velocity and position (relative; absolute once the origin is known) while the
-        simulator sends them (Measurement.pos_valid), constant-position mode while not.
-        Test ratios from the residuals of a constant-velocity prediction."""
-        vs = self.vs
-        m = vs.meas
-        if m is None:
-            return mav.MAVLink_ekf_status_report_message(mav.EKF_UNINITIALIZED, 0, 0, 0, 0, 0, 0)
-        flags = EKF_ATTITUDE
-        if m.pos_valid:
-            flags |= EKF_GOOD_POSITION
-            if vs.origin is not None:
-                flags |= EKF_GOOD_ABSOLUTE
-        else:
-            flags |= mav.EKF_CONST_POS_MODE
-        e = self.imu_est
-        return mav.MAVLink_ekf_status_report_message(
-            flags, math.sqrt(e.vel_res2) / VEL_GATE_MPS, math.sqrt(e.pos_res2) / POS_GATE_M,
-            math.sqrt(e.pos_res2) / POS_GATE_M, math.sqrt(e.yaw_res2) / YAW_GATE_RAD, 0.0, 0.0)
-
     def rc_channels(self):
         """No RC receiver in uqh's SITL: as ArduCopter with no RC input, no valid channels
         (chancount 0, values 0) and the RSSI unknown (255)."""
@@ -599,133 +340,3 @@ class Streams:
         us = [_i(1000 + 1000 * min(max(_f(u), 0.0), 1.0) if math.isfinite(_f(u)) else 1000, U16) for u in pwm]
         return mav.MAVLink_servo_output_raw_message(_i(self.vs.t_sim * 1e6 if math.isfinite(self.vs.t_sim) else 0,
                                                        U32) & 0xFFFFFFFF, 0, *us, *([0] * (16 - len(us))))
-
-    def _target(self):
-        """(x, y, z) ENU of the navigator's destination, the setpoint's velocity (ENU),
-        vertical rate, yaw -> or None when the motors are off or idle."""
-        vs = self.vs
-        fs = self._st()
-        tgt = fs.nav.target
-        if isinstance(tgt, (MotorsOff, MotorsIdle)) or vs.meas is None:
-            return None
-        sp = fs.setpoint
-        if isinstance(tgt, FlyLeg):
-            x, y = tgt.x1_m, tgt.y1_m
-        elif isinstance(tgt, (TakeOff, HoldAt)):
-            x, y = tgt.x_m, tgt.y_m
-        elif isinstance(tgt, LandAt):
-            x, y = tgt.x_m, tgt.y_m
-        else:
-            x, y = vs.meas.x, vs.meas.y
-        if sp.horizontal == COURSE:
-            vx, vy = sp.speed_mps * math.cos(sp.course_rad), sp.speed_mps * math.sin(sp.course_rad)
-        else:
-            vx, vy = sp.vx_mps, sp.vy_mps
-        return x, y, sp.z_m, vx, vy, sp.vz_mps, sp.yaw_rad
-
-    # position, velocity and yaw used; acceleration, force and yaw rate ignored
-    TARGET_MASK = (mav.POSITION_TARGET_TYPEMASK_AX_IGNORE | mav.POSITION_TARGET_TYPEMASK_AY_IGNORE |
-                   mav.POSITION_TARGET_TYPEMASK_AZ_IGNORE | mav.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
-
-    def position_target_local(self):
-        t = self._target()
-        if t is None:
-            return None
-        x, y, z, vx, vy, vz, yaw = t
-        n, e, d = enu_to_ned(x, y, z)
-        vn, ve, vd = enu_to_ned(vx, vy, vz)
-        return mav.MAVLink_position_target_local_ned_message(self._ms(), mav.MAV_FRAME_LOCAL_NED, self.TARGET_MASK,
-                                                             n, e, d, vn, ve, vd, 0, 0, 0, _yaw(yaw), 0)
-
-    def position_target_global(self):
-        t = self._target()
-        if t is None or self.vs.origin is None:
-            return None
-        x, y, z, vx, vy, vz, yaw = t
-        lat, lon = _latlon(self.vs.origin, x, y)
-        vn, ve, vd = enu_to_ned(vx, vy, vz)
-        return mav.MAVLink_position_target_global_int_message(
-            self._ms(), mav.MAV_FRAME_GLOBAL_INT, self.TARGET_MASK, _deg7(lat), _deg7(lon), self.vs.origin.alt_m + z,
-            vn, ve, vd, 0, 0, 0, _yaw(yaw), 0)
-
-    def attitude_target(self):
-        """Control's attitude targets (ControlStatus) as a quaternion and the collective
-        thrust as 0..1 of the four rotors' maximum; body rates ignored."""
-        vs = self.vs
-        if vs.meas is None:
-            return None
-        c = self._st().control
-        q = euler_to_quat(*_att(c.phi_d, c.theta_d, c.psi_d))
-        p = vs.p
-        umax = 4.0 * p["VEH_KM"] * p["VEH_UC_MAX"]
-        thrust = min(max(c.uz_N / umax, 0.0), 1.0) if math.isfinite(c.uz_N) else 0.0
-        mask = (mav.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE | mav.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE |
-                mav.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
-        return mav.MAVLink_attitude_target_message(self._ms(), mask, list(q), 0, 0, 0, thrust)
-
-    # -- inertial and air data (the simulator's ImuSample, else derived) ----------------------
-    def _imu(self):
-        """(accel body m/s^2, gyro body rad/s, pressure Pa, temperature C) from the
-        simulator's ImuSample when it sends one, else derived from the measurement."""
-        vs = self.vs
-        m = vs.meas
-        if m is None:
-            return None
-        s = self._st().imu
-        if s is not None:
-            return ((s.ax_mps2, s.ay_mps2, s.az_mps2), (s.gx_radps, s.gy_radps, s.gz_radps), s.pressure_pa,
-                    s.temperature_c)
-        r, p, _y = _att(m.phi, m.theta, m.psi)
-        dr, dp, dy = rates_enu_to_ned(m.phi_rate, m.theta_rate, m.psi_rate)
-        alt = (vs.origin.alt_m if vs.origin else 0.0) + m.z
-        temp = ISA_T0_C - 0.0065 * min(max(alt, -1000.0), 11000.0) if math.isfinite(alt) else ISA_T0_C
-        return (self.imu_est.specific_force_body(m), euler_rates_to_body(r, p, dr, dp, dy),
-                isa_pressure_pa(alt) if math.isfinite(alt) else ISA_P0_PA, temp)
-
-    def _mag(self):
-        m = self.vs.meas
-        r, p, y = _att(m.phi, m.theta, m.psi)
-        return world_to_body(MAG_NED_MGAUSS, r, p, y)
-
-    def _imu_fields(self):
-        imu = self._imu()
-        if imu is None:
-            return None
-        acc, gyro, _p, temp = imu
-        mg = [_i(a * 1000.0 / GRAVITY_MPS2, I16) for a in acc]
-        mrad = [_i(g * 1000.0, I16) for g in gyro]
-        mag = [_i(v, I16) for v in self._mag()]
-        return mg, mrad, mag, _i(_round(temp * 100), I16)
-
-    def raw_imu(self):
-        f = self._imu_fields()
-        if f is None:
-            return None
-        mg, mrad, mag, temp = f
-        return mav.MAVLink_raw_imu_message(self._us(), *mg, *mrad, *mag, 0, temp)
-
-    def scaled_imu(self):
-        f = self._imu_fields()
-        if f is None:
-            return None
-        mg, mrad, mag, temp = f
-        return mav.MAVLink_scaled_imu_message(self._ms(), *mg, *mrad, *mag, temp)
-
-    def scaled_pressure(self):
-        imu = self._imu()
-        if imu is None:
-            return None
-        _a, _g, pressure, temp = imu
-        return mav.MAVLink_scaled_pressure_message(self._ms(), pressure / 100.0, 0.0, _i(_round(temp * 100), I16), 0)
-
-    def vibration(self):
-        vs = self.vs
-        if vs.meas is None:
-            return None
-        meter = self.imu_vibe if self._st().imu is not None else self.imu_est.vibe
-        vib = meter.value()
-        return mav.MAVLink_vibration_message(self._us(), *vib, 0, 0, 0)
-
-
-def _round(v):
-    return round(v) if isinstance(v, float) and math.isfinite(v) else v
