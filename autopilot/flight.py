@@ -52,6 +52,7 @@ class FlightStatus:
     control: ControlStatus      # attitude targets, thrust, PWM
     pwm: tuple                  # the four motor commands, 0..1 of uc_max
     has_obstacles: bool         # exclusion zones loaded (avoidance present)
+    avoiding: bool              # a detour around them flown now
     safety_acting: bool         # the safety layer limited the demand within the last second
     battery: BatteryState | None  # the simulator's battery measurement, if it sends one
     imu: ImuSample | None       # the simulator's IMU sample, if it sends one
@@ -149,7 +150,7 @@ class FlightStack:
             st = self._status = FlightStatus(
                 snapshot_of(nav), nav.status(), nav.m, nav.seq.completed, nav.cfg.takeoff_alt_m,
                 _copy(self.guidance.status), _copy(self.guidance.sp), _copy(self.control.status), self.pwm,
-                bool(self.obstacles), self.safety_acting, self.battery, self.imu)
+                bool(self.obstacles), self.avoiding, self.safety_acting, self.battery, self.imu)
         return st
 
     # -- configuration ---------------------------------------------------------------------

@@ -16,7 +16,7 @@ def test_one_frozen_status_per_step_and_a_command_shows_in_the_next_read():
     assert fs.status() is s0                       # built once, kept until a step or a command
     with pytest.raises(dataclasses.FrozenInstanceError):
         s0.pwm = (1.0, 1.0, 1.0, 1.0)
-    assert s0.nav.mode is Mode.STABILIZE and not s0.armed and s0.meas is None
+    assert s0.nav.mode is Mode.STABILIZE and not s0.armed and s0.meas is None and not s0.avoiding
     assert fs.commands.set_speed(3.0) is True
     s1 = fs.status()
     assert s1 is not s0 and s1.nav.speed_mps == 3.0 and s0.nav.speed_mps != 3.0
