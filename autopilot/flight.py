@@ -41,9 +41,9 @@ from .params import Params
 class FlightStatus:
     """The flight stack's public status (docs/architecture.md): built when first read
     after a step or a command, and kept until the next one, so that every message of a
-    step reads the same state. Guidance's, control's and the setpoint are copies."""
+    step reads the same state. Guidance's, control's and the setpoint are copies.
+    Telemetry's NavStatus (with the pre-arm checks, ~10 us more) is FlightStack.nav_status()."""
     nav: NavSnapshot            # mode, sub-state, target, leg, mission index, home, failsafe flags
-    nav_status: NavStatus       # telemetry's summary, the pre-arm checks evaluated
     meas: Measurement | None    # what navigation flies on (dead-reckoned while the position is lost)
     mission_completed: bool     # flown past the last item
     takeoff_alt_m: float        # TKOFF_ALT, for a take-off without an altitude
@@ -135,12 +135,21 @@ class FlightStack:
         self.t = None
         self.pwm = (0.0, 0.0, 0.0, 0.0)
         self._status = None          # the FlightStatus published, once built
+        self._nav_status = None      # telemetry's NavStatus, once built
         self.commands = NavCommands(self)
 
     # -- the published status ----------------------------------------------------------------
     def changed(self) -> None:
         """A step or a command changed the state: the next status() is built afresh."""
-        self._status = None
+        self._status = self._nav_status = None
+
+    def nav_status(self) -> NavStatus:
+        """Telemetry's NavStatus (the pre-arm checks evaluated), kept as status() is; apart
+        from it because only the heartbeat and the system status need it."""
+        ns = self._nav_status
+        if ns is None:
+            ns = self._nav_status = self.nav.status()
+        return ns
 
     def status(self) -> FlightStatus:
         """The frozen status of now (built once per step or command, when first read)."""
@@ -148,7 +157,7 @@ class FlightStack:
         if st is None:
             nav = self.nav
             st = self._status = FlightStatus(
-                snapshot_of(nav), nav.status(), nav.m, nav.seq.completed, nav.cfg.takeoff_alt_m,
+                snapshot_of(nav), nav.m, nav.seq.completed, nav.cfg.takeoff_alt_m,
                 _copy(self.guidance.status), _copy(self.guidance.sp), _copy(self.control.status), self.pwm,
                 bool(self.obstacles), self.avoiding, self.safety_acting, self.battery, self.imu)
         return st
@@ -159,7 +168,7 @@ class FlightStack:
         and the inclusion shapes (polygons, circles) the vehicle must stay in (None:
         keep the current ones). Navigation checks both for breaches (FENCE_*);
         avoidance keeps its routes FENCE_MARGIN inside the inclusion shapes."""
-        self._status = None
+        self._status = self._nav_status = None
         if inclusion is not None:
             self.inclusion = list(inclusion)
         self.obstacles = list(obstacles)
@@ -177,12 +186,12 @@ class FlightStack:
         return (p["AVD_MARGIN"], p["AVD_GAP"], p["FENCE_MARGIN"])
 
     def set_mission(self, items) -> None:
-        self._status = None
+        self._status = self._nav_status = None
         self.nav.set_mission(items)
 
     def set_rally(self, points) -> None:
         """Rally points (common.mission.RallyPoint, ENU): RTL goes to the nearest."""
-        self._status = None
+        self._status = self._nav_status = None
         self.nav.set_rally(points)
 
     @property
@@ -193,13 +202,13 @@ class FlightStack:
     def set_battery(self, state) -> None:
         """The simulator's battery measurement (BatteryState): for the battery
         failsafe and arming checks, and telemetry."""
-        self._status = None
+        self._status = self._nav_status = None
         self.battery = state
         self.nav.battery = state
 
     def set_imu(self, sample) -> None:
         """The simulator's raw IMU and air data (ImuSample), for telemetry."""
-        self._status = None
+        self._status = self._nav_status = None
         self.imu = sample
 
     def _planner_cfg(self) -> PlannerConfig:
@@ -281,7 +290,7 @@ class FlightStack:
     def step(self, m) -> tuple:
         dt = 0.004 if self.t is None else max(m.t - self.t, 1e-6)
         self.t = m.t
-        self._status = None
+        self._status = self._nav_status = None
         if self.p.version != self._pver:
             self._push_params()
         nav = self.nav

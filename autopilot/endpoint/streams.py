@@ -132,7 +132,7 @@ class Streams(MessageBuilder):
 
     # -- builders --------------------------------------------------------------------------
     def heartbeat(self):
-        st = self._st().nav_status
+        st = self.vs.flight.nav_status()
         base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
         if st.mode is not Mode.STABILIZE:
             base |= mav.MAV_MODE_FLAG_GUIDED_ENABLED
@@ -148,7 +148,7 @@ class Streams(MessageBuilder):
                    mav.MAV_SYS_STATUS_SENSOR_GPS | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS |
                    mav.MAV_SYS_STATUS_PREARM_CHECK)
         fs = self._st()
-        nst = fs.nav_status
+        nst = self.vs.flight.nav_status()
         healthy = sensors if self.vs.meas is not None else 0
         if not nst.prearm_ok:
             healthy &= ~mav.MAV_SYS_STATUS_PREARM_CHECK
@@ -241,7 +241,7 @@ class Streams(MessageBuilder):
                                                12 if m.pos_valid else 0)
 
     def extended_sys_state(self):
-        st = self._st().nav_status
+        st = self.vs.flight.nav_status()
         return mav.MAVLink_extended_sys_state_message(mav.MAV_VTOL_STATE_UNDEFINED,
                                                       _LANDED.get(st.landed_state, mav.MAV_LANDED_STATE_UNDEFINED))
 
