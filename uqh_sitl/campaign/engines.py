@@ -137,12 +137,16 @@ def run_dask(batch_list, workers: int, address: str | None):
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError:
         raise EngineError("--engine dask needs Dask: pip install 'uqh[dask]'") from None
+    import dask
     cluster = None
     if address:
         client = Client(address)
     else:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        # the worker's statistical profiler samples every thread every 10 ms: on a
+        # pure-Python flight that made each run ~30 % slower here (docs/campaigns.md)
+        with dask.config.set({"distributed.worker.profile.enabled": False}):
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
         client = Client(cluster)
     try:
         n = sum(client.ncores().values()) or workers
