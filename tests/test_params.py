@@ -18,6 +18,7 @@ from autopilot.endpoint.process import build_parser, storage_folder
 from autopilot.endpoint.storage import Storage
 from autopilot.mavlink.dialect import mav
 from autopilot.params import ALIASES, SPECS, TYPE_LIMITS, Params
+from tools.harness import Vehicle as _HarnessVehicle
 from vehicle import Vehicle
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -214,14 +215,7 @@ def _start(cwd, sim_port, gcs_port, *extra):
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
 
 
-def _stop(p):
-    if p.poll() is None:
-        p.terminate()
-        try:
-            p.wait(5)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait(5)
+_stop = _HarnessVehicle._stop     # terminate, then kill after 5 s
 
 
 def _read(c, name):
