@@ -308,14 +308,16 @@ def test_hard_family_solvable_valid_and_same_geometry_in_both_variants():
 
 def test_the_multi_family_is_unchanged():
     """The first missions of the multi family as the generator drew them before the
-    hard family (figures from main at the time)."""
+    hard family (figures from main at the time). The durations (3 x the reference
+    route's time + 90 s) moved by 0.05-0.14 s when the safe point of a waypoint in a zone
+    became the documented one, 0.2 m outside the zones (issue 13): the geometry did not."""
     got = [(len(m.path), len(m.obstacles), round(m.path[-1][0], 6), round(m.duration, 6))
            for m in (random_mission(s) for s in range(5))]
     assert got == MULTI_FINGERPRINT
 
 
-MULTI_FINGERPRINT = [(6, 7, -66.922169, 217.88976), (4, 6, 3.707494, 85.824883), (3, 5, 76.408497, 112.385054),
-                     (4, 5, -49.694326, 142.194392), (4, 4, -59.127819, 131.794183)]
+MULTI_FINGERPRINT = [(6, 7, -66.922169, 217.77062), (4, 6, 3.707494, 85.81803), (3, 5, 76.408497, 112.250987),
+                     (4, 5, -49.694326, 142.14358), (4, 4, -59.127819, 131.744775)]
 
 
 def test_bench_picture_and_figures_of_a_failing_mission(tmp_path):

@@ -267,3 +267,49 @@ def test_eq13_side_choice():
     right = av.route((0, 0), (100, 0), 0, -1)
     assert max(p[1] for p in left) == pytest.approx(30) and min(p[1] for p in right) == pytest.approx(-10)
     assert av.side_of(left, 0) == 1 and av.side_of(right, 0) == -1
+
+
+# a frame of four overlapping bars (one group): its zones enclose a 22 m square pocket
+FRAME = [Polygon(((0, 0), (40, 0), (40, 4), (0, 4))), Polygon(((0, 36), (40, 36), (40, 40), (0, 40))),
+         Polygon(((0, 0), (4, 0), (4, 40), (0, 40))), Polygon(((36, 0), (40, 0), (40, 40), (36, 40)))]
+
+
+def test_nearest_safe_point_reached_from_outside_is_never_in_an_enclosed_pocket():
+    """(20, 7) is in the bottom bar's zone, 2.2 m from the pocket the frame encloses and
+    12.2 m from the outside. Without a point to come from, the nearest exit is the
+    pocket's; from outside (or from a waypoint inside a zone, left to the outside) it is
+    the outside's, and from inside the pocket the pocket's."""
+    zs = SafetyZones(FRAME, 5.0, 4.0)
+    assert zs.graph.shortest_path((20.0, -20.0), (20.0, 20.0)) is None      # enclosed
+    sx, sy = zs.nearest_safe(20.0, 7.0)
+    assert abs(sx - 20.0) < 1e-6 and 9.2 - 1e-6 <= sy < 9.4
+    sx, sy = zs.nearest_safe(20.0, 7.0, reach_from=(20.0, -20.0))
+    assert abs(sx - 20.0) < 1e-6 and -5.4 < sy <= -5.2 + 1e-6
+    assert zs.graph.shortest_path((20.0, -20.0), (sx, sy)) is not None
+    sx, sy = zs.nearest_safe(20.0, 7.0, reach_from=(20.0, -3.0))        # itself in the zone
+    assert -5.4 < sy <= -5.2 + 1e-6
+    sx, sy = zs.nearest_safe(20.0, 7.0, reach_from=(20.0, 20.0))        # inside the pocket
+    assert 9.2 - 1e-6 <= sy < 9.4
+
+
+def test_nearest_safe_point_in_a_narrow_notch_agrees_with_the_judges():
+    """Two zones crossing at a shallow angle leave a notch whose tip is on both zones'
+    boundaries: the point 0.2 m outside both lies 0.2 / sin(a / 2) deeper in the notch
+    (docs/paper.md). The judge's independent construction (shapely, exact buffers)
+    finds the same point, within the autopilot's zone approximation."""
+    from uqh_sitl.evaluation.judge import Zones
+    a = math.radians(12.0)
+    bar1 = Polygon(((0, -1), (120, -1), (120, 1), (0, 1)))
+    c, s = math.cos(a), math.sin(a)
+    bar2 = Polygon(tuple((c * x - s * y, s * x + c * y) for x, y in ((0, -1), (120, -1), (120, 1), (0, 1))))
+    zs = SafetyZones([bar1, bar2], 5.0, 4.0)
+    jz = Zones([bar1, bar2], 5.0, 4.0)
+    # a point inside both zones, just below the notch's tip
+    tip_x = 6.0 * (1.0 + c) / s     # bar1's zone edge y = 6 meets bar2's lower one here
+    p = (tip_x - 3.0, 5.5)
+    assert zs.inside(p) and jz.inside(*p)
+    ap = zs.nearest_safe(*p, reach_from=(100.0, 12.0))
+    jd = jz.safe_point(*p, reach_from=(100.0, 12.0))
+    assert math.dist(ap, jd) < 0.6
+    # in the notch, deeper than its tip: 0.2 / sin(6 deg) = 1.9 m along the bisector
+    assert jd[0] > tip_x + 1.5 and zs.inside(jd) == []

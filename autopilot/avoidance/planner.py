@@ -94,12 +94,13 @@ class DetourPlanner:
         return len(self.zones.obstacles)
 
     # -- queries -------------------------------------------------------------------------
-    def safe_point(self, x: float, y: float):
+    def safe_point(self, x: float, y: float, reach_from=None):
         """(x, y), or its nearest point outside every safety zone when inside one (None
-        when there is none nearby)."""
+        when there is none nearby); reach_from: where the vehicle comes from (an exit into
+        a pocket enclosed by zones is not taken, `SafetyZones.nearest_safe`)."""
         if not self.zones.inside((x, y)):
             return (x, y)
-        return self.zones.nearest_safe(x, y)
+        return self.zones.nearest_safe(x, y, reach_from=reach_from)
 
     def nearest_safe(self, x: float, y: float):
         return self.zones.nearest_safe(x, y)
@@ -243,7 +244,7 @@ class DetourPlanner:
         """Route P -> T around the zones -> (route, first zone, side) or NoRoute."""
         zs = self.zones
         if zs.inside(T):
-            safe = zs.nearest_safe(*T)
+            safe = zs.nearest_safe(*T, reach_from=P)
             if safe is None:
                 return NoRoute("no path: the goal is inside an obstacle zone")
             if moved_ok:

@@ -142,6 +142,7 @@ def gap_bridges(zones, gap: float, owner=None):
     return out
 
 
+MAX_EXITS_TRIED = 64      # nearest_safe: exits tried for a route (a pocket has many edges)
 FENCE_DEPTH_M = 1000.0   # how far beyond an inclusion fence its outside is an obstacle
 FENCE, BRIDGE = -1, -2   # owners of zones that are not an obstacle's
 
@@ -278,13 +279,18 @@ class SafetyZones:
                 merged.append([a, b, [z]])
         return [(a, b, zs) for a, b, zs in merged if a < length]
 
-    def nearest_safe(self, x: float, y: float, offset_m: float = 0.2, reach_m: float = 200.0):
+    def nearest_safe(self, x: float, y: float, offset_m: float = 0.2, reach_m: float = 200.0,
+                     reach_from=None):
         """The point nearest (x, y) that is offset_m outside every zone (on the boundary
         of the union of the zones grown by offset_m), or None when there is none within
         reach_m. Each grown zone's edges are clipped against the other grown zones: what
         is left is the union's boundary, so a point deep in two overlapping zones gets
         its true nearest exit (also in a notch between them), not the nearest edge of
-        one zone that lies inside the other."""
+        one zone that lies inside the other.
+
+        reach_from: a point outside the zones the vehicle comes from. An exit into a
+        pocket enclosed by zones cannot be flown to from there: the nearest exit with a
+        route from reach_from is taken (docs/paper.md, "Nearest safe point")."""
         cs = self.cs
         P = len(cs)
         if P == 0:
@@ -294,7 +300,7 @@ class SafetyZones:
         near = np.nonzero((bb[:, 0] - reach_m - g <= x) & (x <= bb[:, 2] + reach_m + g) &
                           (bb[:, 1] - reach_m - g <= y) & (y <= bb[:, 3] + reach_m + g))[0].tolist()
         grown = {z: _grown_vertices(cs, z, g) for z in near}
-        best = None
+        exits = []
         for z in near:
             poly = grown[z]
             n = len(poly)
@@ -333,9 +339,21 @@ class SafetyZones:
                     t = min(max(tp, a), b)
                     ex, ey = ax + t * dx, ay + t * dy
                     d = math.hypot(ex - x, ey - y)
-                    if d <= reach_m and (best is None or d < best[0]):
-                        best = (d, float(ex), float(ey))
-        return None if best is None else (best[1], best[2])
+                    if d <= reach_m:
+                        exits.append((d, float(ex), float(ey)))
+        # stable: among equally near exits the first found, as a strict minimum would
+        exits.sort(key=lambda e: e[0])
+        if not exits:
+            return None
+        if reach_from is not None and len(exits) > 1:
+            # from inside a zone (a previous waypoint in one), from where it is left
+            ref = self.nearest_safe(*reach_from, offset_m, reach_m) if self.inside(reach_from) \
+                else tuple(reach_from)
+            if ref is not None:
+                for _, ex, ey in exits[:MAX_EXITS_TRIED]:
+                    if self.graph.shortest_path(ref, (ex, ey)) is not None:
+                        return (ex, ey)
+        return (exits[0][1], exits[0][2])
 
     def path_clear(self, pts, cut_m: float = 0.0, ignore=()) -> bool:
         """The polyline pts intrudes at most cut_m into any zone (zones in `ignore`

@@ -134,21 +134,25 @@ class LegFollower:
             self._need_plan = True
         self._next_check = -math.inf
 
-    def safe_point(self, x: float, y: float):
-        """(x, y), or its nearest safe point when inside a safety zone."""
+    def safe_point(self, x: float, y: float, reach_from=None):
+        """(x, y), or its nearest safe point when inside a safety zone (one with a route
+        from reach_from, when given)."""
         pl = self.planner
         if pl is None or not self.cfg.avoid:
             return (x, y)
-        return pl.safe_point(x, y) or (x, y)
+        return pl.safe_point(x, y, reach_from) or (x, y)
 
     def start(self, x0: float, y0: float, x1: float, y1: float, radius_m: float, stop_at_end: bool,
-              next_xy=None, next_speed_mps: float = math.nan, corner_speed_mps: float = math.nan) -> None:
+              next_xy=None, next_speed_mps: float = math.nan, corner_speed_mps: float = math.nan,
+              from_xy=None) -> None:
         """Follow the leg (x0, y0) -> (x1, y1); an end inside a safety zone is moved to
         its nearest safe point. next_xy: where the next leg goes (turn anticipation),
         when the leg does not stop at its end; next_speed_mps: that leg's speed, braked
         to before the waypoint's corner when lower (NaN: unchanged); corner_speed_mps: the
-        corner's own limit (the entry of a steep next leg), on its arc only."""
-        end = self.safe_point(x1, y1)
+        corner's own limit (the entry of a steep next leg), on its arc only. from_xy:
+        where the vehicle is (default the leg's start): the safe point of an end inside
+        a zone is one it has a route from."""
+        end = self.safe_point(x1, y1, reach_from=from_xy if from_xy is not None else (x0, y0))
         if end != (x1, y1):
             self.events.append(SafePointUsed(x1, y1, end[0], end[1]))
         cont = None
@@ -173,7 +177,7 @@ class LegFollower:
         self.next_speed = next_speed_mps if next_speed_mps > 0.0 else math.inf   # (NaN > 0 is False)
         self.corner_speed = corner_speed_mps if corner_speed_mps > 0.0 else math.inf
         if not stop_at_end and next_xy is not None:
-            self.next_end = self.safe_point(*next_xy)
+            self.next_end = self.safe_point(*next_xy, reach_from=end)
         self.mode = PATH
         self._cont = cont
         self._carry = carry

@@ -328,7 +328,7 @@ class Guidance:
             self._alt_wait = False
             f.start(target.x0_m, target.y0_m, target.x1_m, target.y1_m, target.radius_m, target.stop_at_end,
                     next_xy=target.next_xy, next_speed_mps=target.next_speed_mps,
-                    corner_speed_mps=self._steep_entry_speed(target))
+                    corner_speed_mps=self._steep_entry_speed(target), from_xy=(m.x, m.y))
             self.leg_z = target.z_m
             self._next_guid = -math.inf
             self.leg_seq += 1

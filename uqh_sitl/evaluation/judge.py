@@ -17,7 +17,11 @@ Definitions (all lengths in metres, times in seconds):
   R: 2.4 cm at a polygon's corner (R = margin), 7 cm around a circle of radius 10 m).
   Zones that overlap are one region (their union).
 - target of a waypoint: the waypoint itself, or, if it lies inside the union of the
-  zones, its nearest point on that union's boundary (its *nearest safe point*).
+  zones, its *nearest safe point* as docs/paper.md defines it: the nearest point of the
+  boundary of the union grown by SAFE_OFFSET_M (0.2 m), among the points that can be
+  reached from the start (not in a pocket the zones enclose). In a narrow notch between
+  two zones the point 0.2 m outside both lies deeper in the notch than the notch's tip
+  (0.2 / sin(a / 2) for a notch of angle a), so the grown union matters there.
   A waypoint is *passed* when the trajectory comes within `wp_radius` of the waypoint or
   of its target. `path[0]` is where the first leg is joined (the autopilot does not fly
   back to it; missions start on it), so the waypoints checked in order are path[1:-1],
@@ -87,6 +91,7 @@ from shapely.ops import nearest_points, unary_union
 from autopilot.common.geometry import Circle, Polygon  # noqa: F401  (re-exported)
 
 QUAD_SEGS = 8          # buffer segments per quarter circle
+SAFE_OFFSET_M = 0.2    # a safe point is this far outside the zones (docs/paper.md)
 CORE_EPS_M = 1e-3      # segments are tested against the zones shrunk by this much
 BODY_RADIUS_M = 0.2
 G_MPS2 = 9.81
@@ -161,15 +166,32 @@ class Zones:
     def inside(self, x: float, y: float) -> bool:
         return bool(self.union.contains(Point(x, y)))
 
-    def safe_point(self, x: float, y: float) -> tuple:
-        """(x, y) itself outside the zones, else its nearest point on the boundary of
-        the zone region that contains it."""
+    def safe_point(self, x: float, y: float, reach_from=None) -> tuple:
+        """(x, y) itself outside the zones, else its nearest safe point (module
+        docstring): the nearest point SAFE_OFFSET_M outside the zones on the boundary of
+        the free region that contains reach_from (the start), so never in a pocket the
+        zones enclose; without reach_from, of the free region around everything."""
         pt = Point(x, y)
-        for p in _polygons(self.union):
-            if p.contains(pt):
-                q = nearest_points(p.boundary, pt)[0]
-                return (q.x, q.y)
-        return (float(x), float(y))
+        if not self.union.contains(pt):
+            return (float(x), float(y))
+        face = self._free_face(reach_from)
+        q = nearest_points(face.boundary, pt)[0]
+        return (q.x, q.y)
+
+    def _free_face(self, reach_from=None):
+        """The connected part of the plane outside the zones grown by SAFE_OFFSET_M that
+        contains reach_from (default: the outer part), bounded by a box 1 km beyond the
+        zones (far from any zone boundary, so never a nearest point)."""
+        if not hasattr(self, "_faces"):
+            grown = self.union.buffer(SAFE_OFFSET_M, quad_segs=QUAD_SEGS)
+            x0, y0, x1, y1 = grown.bounds
+            box = ShPolygon([(x0 - 1e3, y0 - 1e3), (x1 + 1e3, y0 - 1e3), (x1 + 1e3, y1 + 1e3), (x0 - 1e3, y1 + 1e3)])
+            self._faces = _polygons(box.difference(grown))
+            self._outer = max(self._faces, key=lambda f: f.area)
+        if reach_from is None:
+            return self._outer
+        p = Point(*reach_from[:2])
+        return min(self._faces, key=lambda f: f.distance(p))
 
     def _visible(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         """(K,) bool: segment A[k]-B[k] stays out of the zones (touching allowed)."""
@@ -285,7 +307,7 @@ def reference_route(scn, margin_m: float = 5.0, zones: Zones | None = None) -> R
     for p in scn.path[1:]:
         inz = zones.inside(*p)
         in_zone.append(inz)
-        targets.append(zones.safe_point(*p) if inz else tuple(map(float, p)))
+        targets.append(zones.safe_point(*p, reach_from=scn.start) if inz else tuple(map(float, p)))
     route, is_wp = [targets[0]], [True]
     if zones.inside(*targets[0]):          # a start inside a zone leaves it straight out
         sp = zones.safe_point(*targets[0])
