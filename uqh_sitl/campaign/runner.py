@@ -26,7 +26,9 @@ JUDGE_COLUMNS = [
     ("judge_min_clearance_m", pa.float64()), ("flown_length_m", pa.float64()),
     ("ref_length_m", pa.float64()), ("length_ratio", pa.float64()), ("flown_time_s", pa.float64()),
     ("ref_time_pure_s", pa.float64()), ("ref_time_kin_s", pa.float64()),
-    ("time_ratio_pure", pa.float64()), ("time_ratio_kin", pa.float64()), ("reasons", pa.string()),
+    ("time_ratio_pure", pa.float64()), ("time_ratio_kin", pa.float64()),
+    ("max_speed_excess_mps", pa.float64()), ("max_tilt_deg", pa.float64()), ("max_alt_error_m", pa.float64()),
+    ("n_ground_contacts", pa.int64()), ("reasons", pa.string()),
 ]
 HEAD_COLUMNS = [("key", pa.string()), ("source", pa.string()), ("scenario", pa.string()),
                 ("variant", pa.string()), ("seed", pa.int64()), ("law", pa.string()), ("speed_mps", pa.float64())]
@@ -105,7 +107,9 @@ def run_task(task) -> dict:
                        ref_length_m=_num(v.ref_length_m), length_ratio=_num(v.length_ratio),
                        flown_time_s=_num(v.flown_time_s), ref_time_pure_s=_num(v.ref_time_pure_s),
                        ref_time_kin_s=_num(v.ref_time_kin_s), time_ratio_pure=_num(v.time_ratio_pure),
-                       time_ratio_kin=_num(v.time_ratio_kin), reasons="; ".join(v.reasons))
+                       time_ratio_kin=_num(v.time_ratio_kin), max_speed_excess_mps=_num(v.max_speed_excess_mps),
+                       max_tilt_deg=_num(v.max_tilt_deg), max_alt_error_m=_num(v.max_alt_error_m),
+                       n_ground_contacts=len(v.ground_contacts), reasons="; ".join(v.reasons))
     except Exception as e:   # a run that raises is a row, never a lost campaign
         row["outcome"] = "error"
         row["error"] = f"{type(e).__name__}: {e}\n" + "".join(traceback.format_exc(limit=-3))
