@@ -236,6 +236,7 @@ def test_local_pool_workers_run_numpy_on_one_thread():
     assert max(plain[0]) > 1, "the check would pass without the initializer"
 
 
+@pytest.mark.process      # the CLI and its pool, interrupted and killed: not the fast tier
 def test_a_campaign_interrupted_then_killed_resumes_with_each_run_once(tmp_path):
     n = 9
     spec = spec_file(tmp_path, f"name: kill\nscenarios: [{{generator: fields, duration: 40}}]\n"

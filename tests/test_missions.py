@@ -30,13 +30,15 @@ def test_same_seed_same_mission_other_seed_other_mission():
 
 
 def test_noisy_variant_same_geometry_with_wind_and_noise():
+    winds = []
     for seed in range(20):
         q, n = random_mission(seed), random_mission(seed, noisy=True)
+        winds.append(math.hypot(*n.wind_mean))
         assert q.path == n.path and q.obstacles == n.obstacles and q.start == n.start
         assert q.wind_mean == (0.0, 0.0) and q.gust_std == 0.0 and not q.noise
         assert math.hypot(*n.wind_mean) <= 4.0 + 1e-9 and 0.0 <= n.gust_std <= 1.5
         assert n.noise["position"] > 0 and n.noise["heading_deg"] > 0
-    assert max(math.hypot(*random_mission(s, True).wind_mean) for s in range(20)) > 2.0
+    assert max(winds) > 2.0
 
 
 @pytest.mark.slow        # a few hundred generated missions (~4 s): with the flights
@@ -47,6 +49,7 @@ def test_every_mission_is_a_valid_scenario(generated):
         assert again.start == scn.start and again.duration == scn.duration
 
 
+@pytest.mark.slow         # the 150 generated missions of the fixture: with the flights
 def test_ranges_waypoints_legs_turns_obstacles(generated):
     legs, turns, n_wp, n_obs = [], [], set(), set()
     for scn, info in generated:
@@ -71,6 +74,7 @@ def test_ranges_waypoints_legs_turns_obstacles(generated):
     assert sum(60 < t < 150 for t in turns) > 0.3 * len(turns)
 
 
+@pytest.mark.slow         # the 150 generated missions of the fixture: with the flights
 def test_obstacle_kinds_and_placements(generated):
     kinds, wheres = set(), set()
     concave = 0
@@ -91,6 +95,7 @@ def test_obstacle_kinds_and_placements(generated):
     assert concave >= 50
 
 
+@pytest.mark.slow         # the 150 generated missions of the fixture: with the flights
 def test_obstacles_never_contain_a_waypoint_and_keep_the_start_clear(generated):
     in_zone = 0
     for scn, info in generated:
