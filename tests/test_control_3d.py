@@ -173,3 +173,26 @@ def test_a_slower_next_leg_is_braked_to_before_its_waypoint():
     rows = res.rows
     after = [r for r in rows if r[2] > 3.0]           # on the leg into (150, 60), which asks 3 m/s
     assert max(math.hypot(r[4], r[5]) for r in after) <= 3.0 + 1.0
+
+
+@pytest.mark.flight
+def test_a_steep_next_leg_around_a_wall_is_entered_at_the_detours_pace_not_a_crawl():
+    """wp1 -> wp2 descends 22 m over 19 m of straight line, but a wall lies across it:
+    the route round the wall's end is ~100 m. The corner at wp1 is entered at the speed
+    the descent allows over the route (about 6 m/s at WPNAV_SPEED_DN 1.5 m/s), not over
+    the straight line (1.2 m/s): hard seed 302 crept at 0.7 m/s for 18 s that way and
+    flew 1.56 x its time reference. The judge's kinematic reference gives the leg the
+    route's length too."""
+    from uqh_sitl.evaluation.judge import judge_run
+    from uqh_sitl.runner.run import run_scenario
+    scn = _mission([(0, 0), (60, 0), (60, 19)], [30, 30, 8], [10, 10, 10], (0.0, 0.0))
+    scn.obstacles = parse_scenario({"start": [0, 0], "path": [[0, 0], [1, 0]], "obstacles": [
+        {"polygon": [[20, 9], [100, 9], [100, 10], [20, 10]]}]}).obstacles
+    res = run_scenario(scn, seed=3)
+    assert res.outcome == "goal_reached" and not res.collided
+    rows = res.rows
+    near_wp1 = [r for r in rows if math.hypot(r[1] - 60.0, r[2]) < 6.0 and r[3] > 25.0]
+    assert near_wp1 and min(math.hypot(r[4], r[5]) for r in near_wp1) > 3.0
+    v = judge_run(res)
+    assert v.passed, v.reasons
+    assert v.time_ratio_kin < 1.5

@@ -33,6 +33,8 @@ from .ekf import CrossTrackEKF
 from .laws import GuidanceLaw, predict_xtrack
 from .path import STOP_FLOOR_MPS, STOP_SPEED_MPS, CornerConfig, Path, build_path
 
+U_3D_MIN_MPS = 0.3         # the slowest a 3-D leg slows to for its height (a stop short never arrives)
+
 EXIT_TAG0 = 10000      # path pieces of the next leg's route: EXIT_TAG0 + its detour (- 1: none)
 STOP_TURN_MPS = 1.5    # at a stop corner the turn waits for this speed
 STOP_REACH_M = 1.0     # and for the vehicle to be this close to the corner
@@ -87,7 +89,7 @@ class LegFollower:
         self.stop_at_end = True
         self.next_end = None               # where the next leg ends (its safe point), or None
         self.next_speed = math.inf         # the next leg's speed when lower (m/s)
-        self.corner_speed = math.inf       # the speed the waypoint's corner is flown at, at most (m/s)
+        self.corner_climb_s = math.nan     # a steep next leg's height change needs this long (s)
         self.mode = DONE
         self.route: LegRoute | None = None
         self.path: Path | None = None
@@ -143,13 +145,15 @@ class LegFollower:
         return pl.safe_point(x, y, reach_from) or (x, y)
 
     def start(self, x0: float, y0: float, x1: float, y1: float, radius_m: float, stop_at_end: bool,
-              next_xy=None, next_speed_mps: float = math.nan, corner_speed_mps: float = math.nan,
+              next_xy=None, next_speed_mps: float = math.nan, corner_climb_s: float = math.nan,
               from_xy=None) -> None:
         """Follow the leg (x0, y0) -> (x1, y1); an end inside a safety zone is moved to
         its nearest safe point. next_xy: where the next leg goes (turn anticipation),
         when the leg does not stop at its end; next_speed_mps: that leg's speed, braked
-        to before the waypoint's corner when lower (NaN: unchanged); corner_speed_mps: the
-        corner's own limit (the entry of a steep next leg), on its arc only. from_xy:
+        to before the waypoint's corner when lower (NaN: unchanged); corner_climb_s: the
+        time a steep next leg's height change needs (NaN: none): its corner is flown no
+        faster than the next leg's planned route (detours included) over that time, on
+        the corner's arc only. from_xy:
         where the vehicle is (default the leg's start): the safe point of an end inside
         a zone is one it has a route from."""
         end = self.safe_point(x1, y1, reach_from=from_xy if from_xy is not None else (x0, y0))
@@ -175,7 +179,7 @@ class LegFollower:
         self.stop_at_end = stop_at_end
         self.next_end = None
         self.next_speed = next_speed_mps if next_speed_mps > 0.0 else math.inf   # (NaN > 0 is False)
-        self.corner_speed = corner_speed_mps if corner_speed_mps > 0.0 else math.inf
+        self.corner_climb_s = corner_climb_s if corner_climb_s > 0.0 else math.nan
         if not stop_at_end and next_xy is not None:
             self.next_end = self.safe_point(*next_xy, reach_from=end)
         self.mode = PATH
@@ -276,8 +280,14 @@ class LegFollower:
         zs = pl.zones if pl is not None else None
         ccfg = self._corner_cfg()
         self.path = build_path(pts, kinds, tags, wp_index, ccfg, zs, head=head)
-        if (self.next_speed != math.inf or self.corner_speed != math.inf) and self.exit is not None:
-            _cap_from_waypoint(self.path, self.next_speed, self.corner_speed, ccfg)
+        if self.exit is not None and (self.next_speed != math.inf or self.corner_climb_s > 0.0):
+            corner = math.inf
+            if self.corner_climb_s > 0.0:
+                # the next leg's planned route, not the straight line: a detour gives
+                # its height change the room of the whole way round
+                L = sum(math.dist(a, b) for a, b in zip(self.exit[1].points, self.exit[1].points[1:]))
+                corner = max(L / self.corner_climb_s, U_3D_MIN_MPS)
+            _cap_from_waypoint(self.path, self.next_speed, corner, ccfg)
         self.k = 0
         self._set_track_piece(m)
 

@@ -23,10 +23,8 @@ from ..common.frames import wrap_pi
 from ..common.messages import (COURSE, DONE, MOTORS_IDLE, MOTORS_OFF, MOTORS_RUN, NO_PATH, VELOCITY, YAW_FIXED,
                                YAW_RATE, YAW_ROI, FlyLeg, FlyVelocity, GuidanceStatus, HoldAt, LandAt,
                                MotorsIdle, MotorsOff, Setpoint, TakeOff)
-from .follower import LegFollower
+from .follower import U_3D_MIN_MPS, LegFollower  # (the slowest a 3-D leg slows to for its height)
 
-
-U_3D_MIN_MPS = 0.3         # the slowest a 3-D leg slows to for its height (a stop short never arrives)
 LEG_ALT_DONE_M = 0.5       # a leg that stops at its end is done once this close to its altitude
 LEG_ALT_PASS_M = 0.8       # a leg that goes on farther off its altitude stops and waits for it
 Z_DECEL_MPS2 = 0.5          # a held height's setpoint slows down to its target at this rate (the height loop's integrator overshoots a faster stop)
@@ -242,20 +240,18 @@ class Guidance:
         self.z_d = z
         return self.vz_d, u_lim
 
-    def _steep_entry_speed(self, target) -> float:
-        """The speed a steep next leg may be entered at (NaN: no limit): the horizontal
-        speed at which its climb or descent, from rest at WPNAV_ACCEL_Z, arrives with it
-        over the straight distance between the waypoints (_leg_height's limit; a detour
-        only makes the leg longer, and its own limit then applies)."""
+    def _steep_entry_climb_s(self, target) -> float:
+        """The time a steep next leg's climb or descent needs from rest at WPNAV_ACCEL_Z
+        (s; NaN: level enough to need no limit). The follower enters that leg no faster
+        than the leg's planned route (its detours included) over this time: the height
+        then arrives with the vehicle, as _leg_height flies it."""
         z1, z2, nxy = target.z_m, target.next_z_m, target.next_xy
         if nxy is None or math.isnan(z1) or math.isnan(z2):
             return math.nan
         adz = abs(z2 - z1)
         if adz < 0.5:
             return math.nan
-        L = math.hypot(nxy[0] - target.x1_m, nxy[1] - target.y1_m)
-        u = L / self._climb_time_s(adz, z2 > z1, 0.0)
-        return u if u > U_3D_MIN_MPS else U_3D_MIN_MPS
+        return self._climb_time_s(adz, z2 > z1, 0.0)
 
     def _climb_time_s(self, adz: float, up: bool, vz_along: float) -> float:
         """Time the height setpoint takes over adz metres (s): at the rate limit, with the
@@ -328,7 +324,7 @@ class Guidance:
             self._alt_wait = False
             f.start(target.x0_m, target.y0_m, target.x1_m, target.y1_m, target.radius_m, target.stop_at_end,
                     next_xy=target.next_xy, next_speed_mps=target.next_speed_mps,
-                    corner_speed_mps=self._steep_entry_speed(target), from_xy=(m.x, m.y))
+                    corner_climb_s=self._steep_entry_climb_s(target), from_xy=(m.x, m.y))
             self.leg_z = target.z_m
             self._next_guid = -math.inf
             self.leg_seq += 1
