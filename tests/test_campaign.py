@@ -285,3 +285,36 @@ def test_ray_and_dask_give_the_local_pool_rows(tmp_path, engine, local_rows):
     r = run_campaign(parse_spec(ENGINE_SPEC), tmp_path / "e.parquet", engine=engine, workers=2, progress=False)
     assert (r["rows"], r["errors"], r["batch"]) == (3, 0, 2)     # batches of 2 runs: 2 engine tasks
     assert [comparable(x) for x in pq.read_table(tmp_path / "e.parquet").to_pylist()] == local_rows
+
+
+def test_an_error_row_is_replaced_by_a_later_row_of_its_key_and_counts_as_missing_on_request(tmp_path):
+    st = Store(tmp_path / "r.parquet")
+    st.append([_row("a", outcome="error", error="FileNotFoundError: vehicle.yaml"), _row("b")])
+    assert st.done_keys() == {"a", "b"} and st.done_keys(without_errors=True) == {"b"}
+    st.append([_row("a", min_clearance_m=3.5), _row("b", min_clearance_m=1.0)])
+    t = st.read()
+    got = dict(zip(t.column("key").to_pylist(), t.column("min_clearance_m").to_pylist()))
+    assert got == {"a": 3.5, "b": 4.0}        # a's error row gives way; b's first good row stays
+    assert st.done_keys(without_errors=True) == {"a", "b"}
+
+
+@pytest.mark.flight
+def test_retry_errors_flies_only_the_error_rows_again(tmp_path, monkeypatch):
+    fixed = tmp_path / "fixed"           # a file: the pool's forked workers see it
+
+    def flaky(seed):
+        if not fixed.exists():
+            raise RuntimeError("the source tree moved under the campaign")
+        return generators.GENERATORS["fields"].make(seed, duration=40)
+    monkeypatch.setitem(generators.GENERATORS, "flaky", generators.Generator(flaky))
+    spec = parse_spec("name: t\nscenarios: [{generator: flaky}]\nseeds: [0, 1]\nlaws: [paper]\n")
+    out = tmp_path / "r.parquet"
+    r = run_campaign(spec, out, workers=1, progress=False)
+    assert (r["flown"], r["errors"]) == (2, 2)
+    r = run_campaign(spec, out, workers=1, progress=False)            # errors count as done
+    assert r["flown"] == 0
+    fixed.write_text("")
+    r = run_campaign(spec, out, workers=1, progress=False, retry_errors=True)
+    assert (r["flown"], r["errors"], r["rows"]) == (2, 0, 2)
+    rows = pq.read_table(out).to_pylist()
+    assert all(x["error"] is None and x["outcome"] != "error" for x in rows)

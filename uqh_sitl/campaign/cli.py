@@ -51,15 +51,18 @@ class Progress:
 
 
 def run_campaign(spec, out, engine: str = "local", workers: int | None = None, address: str | None = None,
-                 batch: int | None = None, progress: bool = True, max_runs: int | None = None) -> dict:
+                 batch: int | None = None, progress: bool = True, max_runs: int | None = None,
+                 retry_errors: bool = False) -> dict:
     """Fly the spec's runs missing from `out`, writing rows as they come, then compact.
     max_runs: fly at most this many of the missing runs (then compact; a later call goes
-    on). Returns the figures of this call (runs flown, errors, wall time, rows)."""
+    on). retry_errors: runs whose row is an error (the run raised) count as missing; their
+    new rows replace the error rows. Returns the figures of this call (runs flown,
+    errors, wall time, rows)."""
     from .engines import batch_size, batches, default_workers, run_engine
     from .store import META_INFO, META_SEEDS, META_SPEC, META_VERSION, Store, project_version, seeds_meta
     workers = workers or default_workers()
     store = Store(out, spec.param_names)
-    done = store.done_keys()
+    done = store.done_keys(without_errors=retry_errors)
     todo = [t for t in spec.tasks if t["key"] not in done]
     if max_runs is not None:
         todo = todo[:max_runs]
@@ -129,7 +132,7 @@ def cmd_campaign_run(args) -> int:
             return _fail(f"--engine {args.engine} needs {args.engine}: pip install 'uqh[{args.engine}]'")
     try:
         r = run_campaign(spec, out, args.engine, args.workers, args.address, args.batch,
-                         progress=not args.quiet)
+                         progress=not args.quiet, retry_errors=args.retry_errors)
     except KeyboardInterrupt:
         print(f"uqh-sitl campaign: interrupted; the runs flown are in {out} (re-run to go on)", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -165,6 +168,8 @@ def add_parser(sub) -> None:
     r.add_argument("--workers", type=int, help="worker processes (default: all cores)")
     r.add_argument("--batch", type=int, help="runs per engine task (default: 1 local, ~3 s on ray/dask)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--retry-errors", action="store_true",
+                   help="fly again the runs whose row is an error (a run that raised); the new rows replace them")
     r.set_defaults(func=cmd_campaign_run)
     p = csub.add_parser("report", help="summary table and plots of a results file")
     p.add_argument("results", help="results Parquet file")

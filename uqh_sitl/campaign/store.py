@@ -7,7 +7,9 @@ flight, nothing flown and returned. At the end the file and the parts are compac
 RESULTS.parquet (again via a temporary file and a rename) with the spec, the project
 version and the seeds in its metadata, and the parts removed. Reading merges the file
 and any parts and drops repeated keys (a compaction killed between its rename and the
-removal of the parts leaves both), so a re-run knows exactly which runs are done.
+removal of the parts leaves both), so a re-run knows exactly which runs are done. Of a
+key's rows the first without an error is kept (else the first): a run flown again with
+`--retry-errors` replaces its error row.
 """
 from __future__ import annotations
 
@@ -71,20 +73,28 @@ class Store:
             return None
         t = pa.concat_tables([x.replace_schema_metadata(None) for x in tables], promote_options="default")
         keys = t.column("key").to_pylist()
-        seen, keep = set(), []
+        errs = t.column("error").to_pylist()
+        chosen = {}
         for i, k in enumerate(keys):
-            if k not in seen:
-                seen.add(k)
-                keep.append(i)
+            j = chosen.get(k)
+            if j is None or (errs[j] is not None and errs[i] is None):
+                chosen[k] = i
+        keep = sorted(chosen.values())
         return t.take(keep) if len(keep) < len(keys) else t
 
-    def done_keys(self) -> set:
-        """The keys stored (the key column only: cheap at 10^6 rows)."""
+    def done_keys(self, without_errors: bool = False) -> set:
+        """The keys stored (two columns only: cheap at 10^6 rows); without_errors: only
+        those with a row that is not an error."""
         keys = set()
         files = ([self.out] if self.out.exists() else []) + \
             (sorted(self.parts.glob("part-*.parquet")) if self.parts.is_dir() else [])
         for f in files:
-            keys.update(pq.read_table(f, columns=["key"]).column("key").to_pylist())
+            t = pq.read_table(f, columns=["key", "error"])
+            if without_errors:
+                keys.update(k for k, e in zip(t.column("key").to_pylist(), t.column("error").to_pylist())
+                            if e is None)
+            else:
+                keys.update(t.column("key").to_pylist())
         return keys
 
     # ---------------------------------------------------------------- writing
