@@ -39,3 +39,14 @@ def test_the_command_interface_has_the_navigators_commands_and_nothing_else():
     with pytest.raises(AttributeError):
         fs.commands.nav                             # noqa: B018 (no way through to the navigator)
     assert fs.commands.set_speed(-1.0) is False     # the navigator's answer, unchanged
+
+
+def test_a_speed_above_what_is_flown_is_accepted_clamped_and_said():
+    fs = FlightStack(Params())
+    fs.take_events()
+    assert fs.commands.set_speed(1e9) is True           # ArduCopter accepts it too
+    assert fs.status().nav.speed_mps == 20.0
+    texts = [e.text for e in fs.take_events() if hasattr(e, "text")]
+    assert texts == ["Change speed: 1e+09 m/s is above the 20 m/s flown; flying 20 m/s"]
+    assert fs.commands.set_speed(12.0) is True and fs.status().nav.speed_mps == 12.0
+    assert not [e for e in fs.take_events() if hasattr(e, "text")]

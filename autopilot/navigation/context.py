@@ -147,7 +147,13 @@ class NavContext:
     def set_speed(self, speed_mps: float) -> bool:
         if not (math.isfinite(speed_mps) and speed_mps > 0):
             return False
-        self.speed_override = min(speed_mps, self._nav.cfg.speed_max_mps)
+        v_max = self._nav.cfg.speed_max_mps
+        if speed_mps > v_max:
+            # ArduCopter takes any speed and its controllers limit what is flown; uqh
+            # flies at most v_max, and says so rather than clamp in silence
+            self.emit(StatusText(f"Change speed: {speed_mps:g} m/s is above the {v_max:g} m/s flown; "
+                                 f"flying {v_max:g} m/s", Severity.WARNING))
+        self.speed_override = min(speed_mps, v_max)
         return True
 
     # -- primitives --------------------------------------------------------------------------
