@@ -251,3 +251,43 @@ def test_a_mission_with_altitude_0_waypoints_flies_the_altitudes_arducopter_woul
     assert low > 13.5                                  # never down towards the ground before RTL
     assert math.hypot(at[7][0] - 20, at[7][1] - 0) < 3.0    # lat/lon 0: where the last leg ended
     assert not nav.armed and v.pos[2] < 0.2 and math.hypot(v.pos[0] - 5, v.pos[1] - 20) < 1.5   # landed at home
+
+
+@pytest.mark.flight
+def test_a_mission_of_the_shape_of_arducopters_navtest_flies_every_item_at_its_altitude_and_lands_in_place():
+    """The shape of ArduPilot's CMAC copter navigation test (Tools/autotest/Generic_Missions),
+    in uqh's own coordinates: a take-off to 30 m, 17 waypoints in frame 3 (above home) with
+    legs of 7-100 m, right angles and reversals, one spline waypoint, then NAV_LAND at
+    lat/lon 0 (where it is). ArduCopter flies each item in order at 30 m and lands where
+    the last waypoint left it."""
+    from autopilot.common.mission import NAV_LAND
+    v = Vehicle("paper-2", start=(0.0, 0.0))
+    v.step(5)
+    pts = [(0, 120), (-75, 120), (-40, 95), (-75, 80), (-40, 65), (-75, -5), (-35, -65), (-35, 35),
+           (-35, 50), (-35, 65), (-26, 65), (-26, 72), (-35, 72), (-35, 130), (-15, 130), (-15, 72),
+           (-15, 0), (-2, 0)]
+    wps = [v.item(NAV_SPLINE_WAYPOINT if i == 14 else W, x, y, 30.0, frame=3) for i, (x, y) in enumerate(pts)]
+    assert v.upload(v.mission(v.item(TO, alt=30.0, frame=3), *wps, v.item(NAV_LAND, None, None, 0.0, frame=3))) \
+        == ACCEPTED
+    assert v.set_mode("AUTO") == mav.MAV_RESULT_ACCEPTED
+    assert v.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
+    at, order, low, fast = {}, [], math.inf, 0.0
+    nav = v.flight.nav
+    for _ in range(int(400 / 0.04)):
+        v.step(10)
+        for m in v.take("MISSION_ITEM_REACHED"):
+            at[m.seq] = v.pos
+            order.append(m.seq)
+        if 1 in at and 19 not in at:
+            low = min(low, v.pos[2])
+            fast = max(fast, math.hypot(float(v.plant.s[3]), float(v.plant.s[4])))
+        if not nav.armed:
+            break
+    assert order == list(range(1, 21)), order
+    for seq in range(2, 20):
+        x, y = pts[seq - 2]
+        assert math.hypot(at[seq][0] - x, at[seq][1] - y) < 2.0, (seq, at[seq])
+        assert at[seq][2] == pytest.approx(30.0, abs=1.0), (seq, at[seq])
+    assert low > 28.5                                   # no dip at the corners
+    assert fast <= 10.0 + 1.0                           # WPNAV_SPEED
+    assert not nav.armed and v.pos[2] < 0.2 and math.hypot(v.pos[0] + 2, v.pos[1]) < 1.5   # landed in place

@@ -333,8 +333,11 @@ def _verify_delay(ctx, seq, it):
 
 def _start_land(ctx, seq, it, i):
     m = ctx.m
+    # lat = lon = 0: where it is, which for ArduCopter after a waypoint is that waypoint
+    # (its stopping point, the leg flown to a stop); uqh's leg is done within its radius,
+    # so the waypoint itself, as a waypoint at 0, 0 takes it
+    x, y = (it.x, it.y) if it.has_position else (seq.prev_wp if seq.prev_wp is not None else (m.x, m.y))
     seq.prev_wp = None
-    x, y = (it.x, it.y) if it.has_position else (m.x, m.y)
     seq.stage = AutoStage.APPROACH
     if ctx.go_to(x, y, ctx.cruise_alt_m if ctx.cruise_alt_m > 0.5 else m.z):
         return True
