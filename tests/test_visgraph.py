@@ -313,3 +313,19 @@ def test_nearest_safe_point_in_a_narrow_notch_agrees_with_the_judges():
     assert math.dist(ap, jd) < 0.6
     # in the notch, deeper than its tip: 0.2 / sin(6 deg) = 1.9 m along the bisector
     assert jd[0] > tip_x + 1.5 and zs.inside(jd) == []
+
+
+def test_a_pocket_open_through_a_slit_is_reachable_for_the_autopilot_and_the_judge_alike():
+    """The frame again, its right bar moved out so that a 0.3 m slit (narrower than the
+    0.4 m the zones grown by 0.2 m leave) opens the pocket at its top right. A route may
+    touch the zones, so the pocket is reachable: the pocket's exit is the safe point of
+    (20, 7) from outside, for the autopilot and for the judge (multi seed 152 had a
+    pocket like it, which the judge first took for enclosed)."""
+    from uqh_sitl.evaluation.judge import Zones
+    obs = [Polygon(((0, 0), (54.3, 0), (54.3, 4), (0, 4))), Polygon(((0, 36), (40, 36), (40, 40), (0, 40))),
+           Polygon(((0, 0), (4, 0), (4, 40), (0, 40))), Polygon(((50.3, 0), (54.3, 0), (54.3, 44), (50.3, 44)))]
+    zs = SafetyZones(obs, 5.0, 4.0)
+    assert BRIDGE not in zs.owner                            # one group: no bridge closes the slit
+    ap = zs.nearest_safe(20.0, 7.0, reach_from=(20.0, -20.0))
+    jd = Zones(obs, 5.0, 4.0).safe_point(20.0, 7.0, reach_from=(20.0, -20.0))
+    assert abs(ap[1] - 9.2) < 0.2 and abs(jd[1] - 9.2) < 0.2 and math.dist(ap, jd) < 0.3

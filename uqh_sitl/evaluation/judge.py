@@ -19,7 +19,8 @@ Definitions (all lengths in metres, times in seconds):
 - target of a waypoint: the waypoint itself, or, if it lies inside the union of the
   zones, its *nearest safe point* as docs/paper.md defines it: the nearest point of the
   boundary of the union grown by SAFE_OFFSET_M (0.2 m), among the points that can be
-  reached from the start (not in a pocket the zones enclose). In a narrow notch between
+  reached from the start (not in a pocket the zones enclose; a slit between two zones,
+  however narrow, connects, as a route may touch the zones). In a narrow notch between
   two zones the point 0.2 m outside both lies deeper in the notch than the notch's tip
   (0.2 / sin(a / 2) for a notch of angle a), so the grown union matters there.
   A waypoint is *passed* when the trajectory comes within `wp_radius` of the waypoint or
@@ -174,24 +175,28 @@ class Zones:
         pt = Point(x, y)
         if not self.union.contains(pt):
             return (float(x), float(y))
-        face = self._free_face(reach_from)
-        q = nearest_points(face.boundary, pt)[0]
+        q = nearest_points(self._free_face(reach_from).boundary, pt)[0]
         return (q.x, q.y)
 
     def _free_face(self, reach_from=None):
-        """The connected part of the plane outside the zones grown by SAFE_OFFSET_M that
-        contains reach_from (default: the outer part), bounded by a box 1 km beyond the
-        zones (far from any zone boundary, so never a nearest point)."""
+        """Where a safe point may lie: the part of the plane outside the zones that is
+        connected to reach_from (default: the outer part; a route may touch the zones, so
+        a slit between two zones connects), minus the zones grown by SAFE_OFFSET_M.
+        Bounded by a box 1 km beyond the zones (never a nearest point)."""
         if not hasattr(self, "_faces"):
-            grown = self.union.buffer(SAFE_OFFSET_M, quad_segs=QUAD_SEGS)
-            x0, y0, x1, y1 = grown.bounds
+            self._grown = self.union.buffer(SAFE_OFFSET_M, quad_segs=QUAD_SEGS)
+            x0, y0, x1, y1 = self._grown.bounds
             box = ShPolygon([(x0 - 1e3, y0 - 1e3), (x1 + 1e3, y0 - 1e3), (x1 + 1e3, y1 + 1e3), (x0 - 1e3, y1 + 1e3)])
-            self._faces = _polygons(box.difference(grown))
-            self._outer = max(self._faces, key=lambda f: f.area)
+            self._faces = _polygons(box.difference(self.union))
+            self._face_cache = {}
         if reach_from is None:
-            return self._outer
-        p = Point(*reach_from[:2])
-        return min(self._faces, key=lambda f: f.distance(p))
+            k = max(range(len(self._faces)), key=lambda i: self._faces[i].area)
+        else:
+            p = Point(*reach_from[:2])
+            k = min(range(len(self._faces)), key=lambda i: self._faces[i].distance(p))
+        if k not in self._face_cache:
+            self._face_cache[k] = self._faces[k].difference(self._grown)
+        return self._face_cache[k]
 
     def _visible(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         """(K,) bool: segment A[k]-B[k] stays out of the zones (touching allowed)."""
