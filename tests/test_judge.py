@@ -66,6 +66,19 @@ def test_a_clean_flight_passes_and_its_landing_is_no_impact():
     assert v.ground_contacts[0].down_mps == pytest.approx(0.5, abs=0.01)
 
 
+def test_a_flight_left_hovering_at_the_goal_fails_and_so_does_no_path_when_a_route_exists():
+    """Multi seed 100 reached its goal's safe point, then its LAND found no path, it
+    switched to LOITER and hovered until the end: judged as passed before."""
+    t, x, y, z = flight(LEGS, land=False)
+    scn = scenario([list(p) for p in STRAIGHT])
+    v = judge(scn, x, y, zs=z, t=t)
+    assert not v.passed and any("not landed at the end" in r for r in v.reasons), v.reasons
+    t, x, y, z = flight(LEGS)
+    v = judge(scn, x, y, zs=z, t=t, outcome="no_path")
+    assert not v.passed and v.reasons == ["outcome no_path although a route exists"]
+    assert judge(scn, x, y, zs=z, t=t, outcome="goal_reached").passed
+
+
 def fly3d(pts):
     """t, x, y, z every DT through (x, y, z, seconds to get there from the previous point)."""
     t, out = [], []

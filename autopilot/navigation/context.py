@@ -43,7 +43,7 @@ class NavContext:
 
     def __init__(self, nav, safe_point):
         self._nav = nav
-        self.safe_point = safe_point     # avoidance's nearest safe point (x, y) -> (x, y)
+        self.safe_point = safe_point     # avoidance's nearest safe point (x, y[, reach_from]) -> (x, y)
         self.m = None                    # the last measurement
         self.t = None
         self.target = None
@@ -193,7 +193,7 @@ class NavContext:
         return True, or, when already within goto_hold_m of it, hold there and False."""
         m = self.m
         self.cruise_alt_m = z_m
-        x, y = self.safe_point(x, y)
+        x, y = self.safe_point(x, y, (m.x, m.y))      # an exit it can reach from here
         if math.hypot(x - m.x, y - m.y) < self._nav.cfg.goto_hold_m:
             self.leg_end = (x, y)
             self.hold_at(x, y, z_m)

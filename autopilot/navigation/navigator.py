@@ -77,7 +77,7 @@ class Navigator:
         self._idle_since = None          # armed on the ground since (auto-disarm)
         self._snap = None                # the snapshot of the last step, once built
         self._response = FailsafeResponse(self)
-        c = self.ctx = NavContext(self, safe_point or (lambda x, y: (x, y)))   # what the modes get
+        c = self.ctx = NavContext(self, safe_point or (lambda x, y, reach_from=None: (x, y)))   # what the modes get
         c.target = OFF
         # the commands the modes and the context carry out, as the navigator's (the endpoint
         # calls these): the nose, speed, GUIDED targets (modes/guided.py), the mission (modes/auto.py)

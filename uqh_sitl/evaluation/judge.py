@@ -67,7 +67,10 @@ rows) alone, whatever the run's own outcome says:
   contact; it fails unless it is the final landing (lasting to the end, within
   goal_tol_m of the goal) and gentle (<= 2 m/s down, <= 1 m/s horizontal, <= 30 deg
   tilt, the worse of the last sample in the air and the first on the ground). An
-  outcome "crash" or "collision" fails too (and never makes a flight pass);
+  outcome "crash" or "collision" fails too (and never makes a flight pass), and so do
+  "no_path" and "timeout" when the reference route exists;
+- the end: with heights, the last sample must be on the ground (<= 0.2 m): every
+  mission ends with its landing, and a vehicle left hovering has not flown it;
 - waypoint altitude: with heights, a pass is a sample within wp_radius horizontally
   AND within alt_tol_m (1 m) of the waypoint's altitude; the goal too;
 - speed: the horizontal speed at every sample <= the speed of the leg whose waypoint is
@@ -93,6 +96,7 @@ from autopilot.common.geometry import Circle, Polygon  # noqa: F401  (re-exporte
 
 QUAD_SEGS = 8          # buffer segments per quarter circle
 SAFE_OFFSET_M = 0.2    # a safe point is this far outside the zones (docs/paper.md)
+LANDED_Z_M = 0.2       # the last sample at most this high: the flight ended on the ground
 CORE_EPS_M = 1e-3      # segments are tested against the zones shrunk by this much
 BODY_RADIUS_M = 0.2
 G_MPS2 = 9.81
@@ -754,6 +758,11 @@ def judge(scn, xs, ys, zs=None, t=None, wp_radius=2.0, margin=5.0, speed=None, a
     flown_time = arrival_t - move_t if arrival_t is not None and move_t is not None else None
 
     L = ref.length_m
+    if L is not None and outcome in ("no_path", "timeout"):
+        # a route exists: the mission was not flown to its end, whatever else it did
+        reasons.append(f"outcome {outcome} although a route exists")
+    if zs is not None and n and zs[-1] > LANDED_Z_M:
+        reasons.append(f"not landed at the end (height {zs[-1]:.1f} m): the mission ends with a landing")
     if L is None:
         reasons.append("no reference route (a waypoint is unreachable around the zones)")
         length_ratio = t_pure = t_kin = tr_pure = tr_kin = None

@@ -62,7 +62,7 @@ def fly_to(ctx: NavContext, x: float, y: float, z: float, yaw: YawTarget | None 
     ctx.clear_no_path()
     ctx.velocity_until = None
     ctx.leg_speed_mps = None
-    sx, sy = ctx.safe_point(x, y)
+    sx, sy = ctx.safe_point(x, y, (ctx.m.x, ctx.m.y))     # an exit it can reach
     if (sx, sy) != (x, y):
         ctx.emit(StatusText("Guided: target inside a zone: nearest safe point", Severity.WARNING))
     ctx.yaw = yaw
