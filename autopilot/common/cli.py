@@ -63,3 +63,29 @@ def _value_flags(parser: argparse.ArgumentParser) -> set:
         elif act.nargs != 0:
             out.update(o for o in act.option_strings if o.startswith("--"))
     return out
+
+
+# -- several vehicles on one machine (docs/contract.md §2, --instance N) -------------------
+# ArduPilot's SITL -I N shifts every default port by 10 N; the system id is N + 1 by default
+# (sim_vehicle.py --auto-sysid), so that ground stations tell the vehicles apart
+SIM_PORT, GCS_PORTS, INSTANCE_STEP = 4560, (14550, 14540), 10
+INSTANCE_MAX = 254          # the system id N + 1 must stay a MAVLink system id (<= 255)
+
+
+def check_instance(n: int | None) -> int:
+    """--instance N -> N (0 when not given); ValueError naming the range otherwise."""
+    if n is None:
+        return 0
+    if not 0 <= n <= INSTANCE_MAX:
+        raise ValueError(f"--instance: {n} outside 0..{INSTANCE_MAX}")
+    return n
+
+
+def sim_port(instance: int) -> int:
+    """The simulator link's default port of an instance."""
+    return SIM_PORT + INSTANCE_STEP * instance
+
+
+def gcs_ports(instance: int) -> tuple:
+    """The ground-station links' default ports of an instance."""
+    return tuple(p + INSTANCE_STEP * instance for p in GCS_PORTS)

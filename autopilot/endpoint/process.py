@@ -16,7 +16,7 @@ import time
 
 import yaml
 
-from ..common.cli import EXIT_BAD_INPUT, OneLineParser
+from ..common.cli import EXIT_BAD_INPUT, OneLineParser, check_instance, gcs_ports, sim_port
 from ..flight import FlightStack
 from ..mavlink.links import LinkError, UdpLink, open_link
 from ..mavlink.simlink import lockstep_core
@@ -48,10 +48,11 @@ def signing_key(text: str | None) -> bytes | None:
 
 def build_parser():
     ap = OneLineParser(prog="uqh-autopilot", description="uqh autopilot: flight stack and MAVLink server")
-    ap.add_argument("--sim", default="udpin:127.0.0.1:4560", help="simulator link (default udpin:127.0.0.1:4560)")
+    ap.add_argument("--sim", help="simulator link (default udpin:127.0.0.1:4560, + 10 N with --instance N)")
     ap.add_argument("--gcs", action="append", metavar="URL",
                     help="ground-station link, repeatable: udpin:, udp: (listen), udpout:, tcpin: (server, several "
-                    "clients), tcp: (connect) HOST:PORT (default udpout:127.0.0.1:14550 and udpout:127.0.0.1:14540)")
+                    "clients), tcp: (connect) HOST:PORT (default udpout:127.0.0.1:14550 and udpout:127.0.0.1:14540, + 10 N "
+                    "with --instance N)")
     ap.add_argument("--params", help="parameter YAML (NAME: value)")
     ap.add_argument("--storage", metavar="DIR",
                     help="folder for the persisted parameters, mission, fence, rally points and signing key "
@@ -64,6 +65,10 @@ def build_parser():
     ap.add_argument("--signing-key", help="MAVLink 2 signing key: 64 hex digits or a passphrase")
     ap.add_argument("--sysid", type=int, default=None,
                     help="MAVLink system id, 1..255 (default: the stored SYSID_THISMAV, else 1)")
+    ap.add_argument("--instance", type=int, metavar="N",
+                    help="vehicle N of several on one machine, as SITL's -I N: every default port + 10 N "
+                    "(sim 4560 + 10 N, ground stations 14550 + 10 N and 14540 + 10 N), SYSID_THISMAV N + 1 unless "
+                    "set (--sysid, --params or stored), and so its own default storage folder (0..254; default 0)")
     ap.add_argument("--cpu", type=int, help="pin to this CPU core; give the simulator the same core for a "
                     "fast lockstep at --speed max (the hand-over within a core is far cheaper). Without it, a "
                     "fast lockstep picks the simulator's core itself (UQH_AUTOPIN=0: no)")
@@ -82,17 +87,29 @@ def storage_folder(args) -> str | None:
         return None
     if args.storage:
         return args.storage
+    apply_instance(args)
     port = args.sim.rsplit(":", 1)[-1]
     if not port.isdigit():
         raise ValueError(f"--sim {args.sim}: no port to name the default storage folder")
     return DEFAULT_STORAGE.format(port=port)
 
 
+def apply_instance(args) -> None:
+    """--instance N: the default links of vehicle N (flags given explicitly stay)."""
+    n = args.instance = check_instance(getattr(args, "instance", None))
+    if args.sim is None:
+        args.sim = f"udpin:127.0.0.1:{sim_port(n)}"
+    if not args.gcs:
+        args.gcs = [f"udpout:127.0.0.1:{p}" for p in gcs_ports(n)]
+
+
 class Autopilot:
     def __init__(self, args):
+        apply_instance(args)
         if args.sysid is not None and not 1 <= args.sysid <= 255:
             raise ValueError(f"--sysid: {args.sysid} outside 1..255")
         self._params_file = args.params
+        self._instance = args.instance
         self.flight = FlightStack(self._new_params())
         for name, value in self.flight.p.items():     # --params: stored as a PARAM_SET would, and told
             warning = Params.range_warning(name, value)
@@ -118,7 +135,7 @@ class Autopilot:
         self._pinned = None           # the core we pinned ourselves to
         self._window = None           # (wall, sim time) at the start of the rate window
         self._last_step_wall = None
-        self.gcs = self._open_gcs_links(args.gcs or ["udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540"], sysid)
+        self.gcs = self._open_gcs_links(args.gcs, sysid)
         self.server.unix_offset = time.time() - time.monotonic()
         self.server.on_reboot.append(self._rebooted)
         self.server.on_sysid.append(self._sysid_changed)
@@ -127,7 +144,18 @@ class Autopilot:
         self.running = True
 
     def _new_params(self) -> Params:
-        return Params.from_yaml(self._params_file) if self._params_file else Params()
+        p = Params.from_yaml(self._params_file) if self._params_file else Params()
+        if self._instance and not self._sysid_in_file():
+            # instance N is system N + 1 unless the parameter file sets it; a stored
+            # SYSID_THISMAV (a PARAM_SET) still wins, loaded over this at boot
+            p.set("SYSID_THISMAV", self._instance + 1)
+        return p
+
+    def _sysid_in_file(self) -> bool:
+        if not self._params_file:
+            return False
+        data = yaml.safe_load(open(self._params_file)) or {}
+        return isinstance(data, dict) and "SYSID_THISMAV" in data
 
     # -- ground-station links -------------------------------------------------------------
     def _open_gcs_links(self, urls, sysid):

@@ -20,7 +20,7 @@ import socket
 import sys
 import time
 
-from autopilot.common.cli import EXIT_NOT_REACHED, EXIT_OK, OneLineParser
+from autopilot.common.cli import EXIT_NOT_REACHED, EXIT_OK, OneLineParser, check_instance, sim_port
 from autopilot.mavlink.dialect import mav
 from autopilot.mavlink.simlink import ARMED, ID_ACT, FastCodec, PackCounter, lockstep_core
 from autopilot.mavlink.links import LinkError, UdpLink
@@ -67,7 +67,10 @@ def _positive(text, what, lo_open=True, hi=math.inf):
 
 def build_parser():
     ap = OneLineParser(prog="uqh-sitl", description="uqh simulator process (see also: uqh-sitl run)")
-    ap.add_argument("--autopilot", default="udpout:127.0.0.1:4560", help="autopilot link (default udpout:127.0.0.1:4560)")
+    ap.add_argument("--autopilot", help="autopilot link (default udpout:127.0.0.1:4560, + 10 N with --instance N)")
+    ap.add_argument("--instance", type=int, metavar="N",
+                    help="vehicle N of several on one machine, as SITL's -I N: the default autopilot link's port "
+                    "4560 + 10 N (0..254; default 0)")
     ap.add_argument("--home", help="LAT,LON,ALT of the origin (default 48.6656,6.1557,200 or the scenario's)")
     ap.add_argument("--start", help="X,Y spawn point, ENU m (default the scenario's, or 0,0)")
     ap.add_argument("--scenario", help="scenario YAML: world (obstacles), wind, noise, start, home, battery, faults")
@@ -95,6 +98,9 @@ def build_parser():
 
 class Simulator:
     def __init__(self, args):
+        n = check_instance(getattr(args, "instance", None))
+        if getattr(args, "autopilot", None) is None:
+            args.autopilot = f"udpout:127.0.0.1:{sim_port(n)}"
         scn = load_scenario(args.scenario) if args.scenario else None
         home = _floats(args.home, 3, "--home") if args.home else (scn.home if scn else DEFAULT_HOME)
         start = _floats(args.start, 2, "--start") if args.start else (scn.start if scn else (0.0, 0.0))
