@@ -27,14 +27,17 @@ from .control.controller import ControlConfig, Controller, FuzzyRange
 from .guidance.ekf import CrossTrackEKF
 from .guidance.follower import FollowerConfig, LegFollower
 from .guidance.laws import make_law
-from .common.messages import COURSE, MOTORS_RUN, VELOCITY, BatteryState, ControlStatus, GuidanceStatus, \
+from .common.messages import ATTITUDE, COURSE, MOTORS_RUN, VELOCITY, BatteryState, ControlStatus, GuidanceStatus, \
     ImuSample, Measurement, NavStatus, Setpoint
+from .guidance.pilot import PilotConfig
 from .guidance.stage import Guidance, GuidanceConfig
+from .mavlink.modes import MODE_OF
 from .navigation.dead_reckoning import DeadReckoning
 from .navigation.failsafe import FailsafeConfig, FenceConfig
 from .navigation.navigator import NavConfig, Navigator
 from .navigation.snapshot import NavSnapshot, snapshot_of
 from .params import Params
+from .radio import N_CHANNELS, Radio, RadioConfig
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,6 +128,7 @@ class FlightStack:
         self.obstacles: list = []
         self.inclusion: list = []    # inclusion fence shapes (Polygon / Circle), ENU
         self.dr = DeadReckoning()    # flies on while the position stream is lost
+        self.radio = Radio()         # RC input: the simulated transmitter and the overrides (radio.py)
         self._zones_key = None
         self._pver = -1
         self._push_params()
@@ -232,13 +236,15 @@ class FlightStack:
             accel_ff=p["VEL_ACC_FF"], ff_lag_s=p["VEL_FF_LAG"]), law)
         if self.follower.planner is not None:
             self.follower.planner.configure(self._planner_cfg())
+        pilot = self._pilot_cfg()
         self.guidance.configure(GuidanceConfig(
             rate_hz=p["GD_RATE_HZ"], climb_mps=p["TKOFF_SPEED"], land_mps=p["LAND_SPEED"] / 100.0,
             up_mps=p["WPNAV_SPEED_UP"] / 100.0, dn_mps=p["WPNAV_SPEED_DN"] / 100.0,
             accel_z_mps2=p["WPNAV_ACCEL_Z"] / 100.0,
-            pos_kp=p["POS_KP"], accel_mps2=p["WPNAV_ACCEL"] / 100.0))
+            pos_kp=p["POS_KP"], accel_mps2=p["WPNAV_ACCEL"] / 100.0, pilot=pilot))
+        self.radio.configure(self._radio_cfg())
         self.nav.configure(NavConfig(cruise_mps=p["WPNAV_SPEED"] / 100.0, takeoff_alt_m=p["TKOFF_ALT"],
-                                     rtl_alt_m=p["RTL_ALT"] / 100.0))
+                                     rtl_alt_m=p["RTL_ALT"] / 100.0), pilot=pilot)
 
         def fz(pre):
             return FuzzyRange(p[pre + "_KP_MIN"], p[pre + "_KP_MAX"], p[pre + "_KD_MIN"], p[pre + "_KD_MAX"],
@@ -260,6 +266,34 @@ class FlightStack:
             self.set_fence(self.obstacles)   # zones follow a live AVD_MARGIN / AVD_GAP / FENCE_MARGIN
         self._push_nav_params()              # last: it reads the other stages' configurations
 
+    def _pilot_cfg(self) -> PilotConfig:
+        """The pilot modes' block of the table (ArduCopter's units) in SI."""
+        p = self.p
+        angle_max = math.radians(p["ANGLE_MAX"] / 100.0)
+        loit = math.radians(p["LOIT_ANG_MAX"]) if p["LOIT_ANG_MAX"] > 0 else angle_max * 2.0 / 3.0
+        return PilotConfig(
+            angle_max_rad=angle_max, yaw_rate_radps=math.radians(p["PILOT_Y_RATE"]), thr_dz=p["THR_DZ"] / 1000.0,
+            speed_up_mps=p["PILOT_SPEED_UP"] / 100.0, speed_dn_mps=p["PILOT_SPEED_DN"] / 100.0,
+            accel_z_mps2=p["PILOT_ACCEL_Z"] / 100.0, loit_speed_mps=p["LOIT_SPEED"] / 100.0,
+            loit_angle_rad=min(loit, angle_max), brk_accel_mps2=p["LOIT_BRK_ACCEL"] / 100.0,
+            brk_jerk_mps3=p["LOIT_BRK_JERK"] / 100.0, brk_delay_s=p["LOIT_BRK_DELAY"],
+            brake_gain=0.5 * p["VEL_KP"], pos_kp=p["POS_KP"],
+            phld_rate_radps=math.radians(p["PHLD_BRAKE_RATE"]), phld_angle_rad=math.radians(p["PHLD_BRAKE_ANGLE"] / 100.0))
+
+    def _radio_cfg(self) -> RadioConfig:
+        """RCn_*, RCMAP_*, RC_OVERRIDE_TIME and the mode switch (FLTMODE_CH, FLTMODE1..6
+        as the core's modes; a number uqh has no mode for switches nothing)."""
+        p = self.p
+
+        def per_channel(suffix, default):
+            return tuple(p.get(f"RC{i}_{suffix}", default) for i in range(1, N_CHANNELS + 1))
+        return RadioConfig(
+            mins=per_channel("MIN", 1100), maxs=per_channel("MAX", 1900), trims=per_channel("TRIM", 1500),
+            dzs=per_channel("DZ", 0), reversed=tuple(bool(v) for v in per_channel("REVERSED", 0)),
+            rcmap=(p["RCMAP_ROLL"], p["RCMAP_PITCH"], p["RCMAP_THROTTLE"], p["RCMAP_YAW"]),
+            override_time_s=p["RC_OVERRIDE_TIME"], fltmode_ch=p["FLTMODE_CH"],
+            fltmodes=tuple(MODE_OF.get(p[f"FLTMODE{i}"]) for i in range(1, 7)))
+
     def _push_nav_params(self) -> None:
         """The navigation block of the table (failsafes, fences, RTL, rally; ArduCopter
         units) -> the navigator's configurations, in SI."""
@@ -280,7 +314,7 @@ class FlightStack:
                 batt_crt_mah=float(p["BATT_CRT_MAH"]), batt_low_timer_s=float(p["BATT_LOW_TIMER"]),
                 batt_low_act=p["BATT_FS_LOW_ACT"], batt_crt_act=p["BATT_FS_CRT_ACT"],
                 ekf_action=p["FS_EKF_ACTION"], ekf_thresh=p["FS_EKF_THRESH"],
-                crash_check=bool(p["FS_CRASH_CHECK"])),
+                crash_check=bool(p["FS_CRASH_CHECK"]), thr_enable=p["FS_THR_ENABLE"]),
             FenceConfig(
                 enable=bool(p["FENCE_ENABLE"]), types=p["FENCE_TYPE"], action=p["FENCE_ACTION"],
                 alt_max_m=p["FENCE_ALT_MAX"], radius_m=p["FENCE_RADIUS"], margin_m=p["FENCE_MARGIN"],
@@ -298,9 +332,15 @@ class FlightStack:
             a = self.control.cfg.airframe
             self.dr.configure(a.mass_kg, a.km_N * a.uc_max)
         m = self.dr.update(m)        # (m itself when valid)
+        sticks, switched = self.radio.update(m.t)
+        if sticks is not None:
+            nav.set_pilot(sticks)
+            self.guidance.set_pilot(sticks)
+        if switched is not None:
+            nav.set_mode(switched)
         target = nav.step(m, self.guidance.status)
         sp = self.guidance.step(target, m, dt, nav.speed_mps, nav.yaw)
-        if sp.motors == MOTORS_RUN:
+        if sp.motors == MOTORS_RUN and sp.horizontal != ATTITUDE:   # (a pilot's lean angles: no velocity to limit)
             sp = self._safety_limit(sp, m)
         self.pwm = self.control.step(sp, m, dt)
         self.dr.set_thrust(self.pwm)
@@ -324,6 +364,19 @@ class FlightStack:
         out.vx_mps, out.vy_mps = lx, ly
         out.accel_fwd_mps2 = 0.0
         return out
+
+    # -- the pilot's input (the endpoint's RC_CHANNELS_OVERRIDE, MANUAL_CONTROL, RC_CHANNELS) --------
+    def rc_override(self, values) -> None:
+        """RC_CHANNELS_OVERRIDE's 18 raw channel values (radio.Radio.override)."""
+        self.radio.override(values, self.t or 0.0)
+
+    def manual_control(self, x: int, y: int, z: int, r: int) -> None:
+        """MANUAL_CONTROL's axes (radio.Radio.manual_control)."""
+        self.radio.manual_control(x, y, z, r, self.t or 0.0)
+
+    def rc_channels(self) -> tuple:
+        """The 18 channels' PWM now (what RC_CHANNELS reports)."""
+        return self.radio.effective()
 
     # -- events ---------------------------------------------------------------------------
     def has_events(self) -> bool:

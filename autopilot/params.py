@@ -341,38 +341,50 @@ _AC_SPECS += [
     _ac("WPNAV_JERK", 1.0, "REAL32", "horizontal jerk on missions (m/s/s/s)" + _STORED, 1.0, 20.0),
     _ac("WPNAV_TER_MARGIN", 10.0, "REAL32", "terrain following altitude margin (m)" + _STORED, 0.1, 100.0),
     _ac("WPNAV_ACCEL_C", 0.0, "REAL32", "cornering acceleration (cm/s/s; 0: 2 x WPNAV_ACCEL)" + _STORED, 0.0, 500.0),
-    # LOITER (AC_Loiter): uqh has no LOITER mode yet
-    _ac("LOIT_ANG_MAX", 0.0, "REAL32", "loiter pilot lean limit (deg; 0: 2/3 of ANGLE_MAX)" + _STORED, 0.0, 45.0),
-    _ac("LOIT_SPEED", 1250.0, "REAL32", "loiter horizontal speed limit (cm/s)" + _STORED, 20.0, 3500.0),
+    # LOITER (AC_Loiter) and POSHOLD: the pilot modes act on these (guidance/pilot.py, issue 17)
+    _ac("LOIT_ANG_MAX", 0.0, "REAL32", "loiter pilot lean limit (deg; 0: 2/3 of ANGLE_MAX)", 0.0, 45.0, acts=True),
+    _ac("LOIT_SPEED", 1250.0, "REAL32", "loiter horizontal speed limit (cm/s)", 20.0, 3500.0, acts=True),
     _ac("LOIT_ACC_MAX", 500.0, "REAL32", "loiter correction acceleration (cm/s/s)" + _STORED, 100.0, 981.0),
-    _ac("LOIT_BRK_ACCEL", 250.0, "REAL32", "loiter braking acceleration (cm/s/s)" + _STORED, 25.0, 250.0),
-    _ac("LOIT_BRK_JERK", 500.0, "REAL32", "loiter braking jerk (cm/s/s/s)" + _STORED, 500.0, 5000.0),
-    _ac("LOIT_BRK_DELAY", 1.0, "REAL32", "loiter brake start delay (s)" + _STORED, 0.0, 2.0),
-    # pilot (ArduCopter/Parameters.cpp): no RC pilot in uqh
-    _ac("PILOT_SPEED_UP", 250, "INT16", "pilot climb rate limit (cm/s)" + _STORED, 50, 500),
-    _ac("PILOT_SPEED_DN", 0, "INT16", "pilot descent rate limit (cm/s; 0: PILOT_SPEED_UP)" + _STORED, 0, 500),
-    _ac("PILOT_ACCEL_Z", 250, "INT16", "pilot vertical acceleration (cm/s/s)" + _STORED, 50, 500),
+    _ac("LOIT_BRK_ACCEL", 250.0, "REAL32", "loiter braking acceleration (cm/s/s)", 25.0, 250.0, acts=True),
+    _ac("LOIT_BRK_JERK", 500.0, "REAL32", "loiter braking jerk (cm/s/s/s)", 500.0, 5000.0, acts=True),
+    _ac("LOIT_BRK_DELAY", 1.0, "REAL32", "loiter brake start delay (s)", 0.0, 2.0, acts=True),
+    _ac("PHLD_BRAKE_RATE", 8, "INT16", "POSHOLD braking: lean angle rate (deg/s)", 4, 12, acts=True),
+    _ac("PHLD_BRAKE_ANGLE", 3000, "INT16", "POSHOLD braking: lean angle limit (centidegrees)", 2000, 4500,
+        acts=True),
+    # pilot (ArduCopter/Parameters.cpp): the pilot modes act on these
+    _ac("PILOT_SPEED_UP", 250, "INT16", "pilot climb rate limit (cm/s)", 50, 500, acts=True),
+    _ac("PILOT_SPEED_DN", 0, "INT16", "pilot descent rate limit (cm/s; 0: PILOT_SPEED_UP)", 0, 500, acts=True),
+    _ac("PILOT_ACCEL_Z", 250, "INT16", "pilot vertical acceleration (cm/s/s)", 50, 500, acts=True),
     _ac("PILOT_THR_FILT", 0.0, "REAL32", "throttle filter (Hz; 0 off)" + _STORED, 0.0, 10.0),
     _ac("PILOT_TKOFF_ALT", 0.0, "REAL32", "pilot take-off altitude (cm)" + _STORED, 0.0, 1000.0),
     _ac("PILOT_THR_BHV", 0, "INT16", "throttle behaviour bitmask" + _STORED, 0, 7),
-    _ac("PILOT_Y_RATE", 202.5, "REAL32", "pilot yaw rate (deg/s)" + _STORED, 1.0, 500.0),
+    _ac("PILOT_Y_RATE", 202.5, "REAL32", "pilot yaw rate (deg/s)", 1.0, 500.0, acts=True),
     _ac("PILOT_Y_EXPO", 0.0, "REAL32", "pilot yaw expo" + _STORED, -0.5, 1.0),
     _ac("PILOT_Y_RATE_TC", 0.0, "REAL32", "pilot yaw rate time constant (s)" + _STORED, 0.0, 1.0),
-    # RC input mapping and flight-mode switch
-    _ac("RCMAP_ROLL", 1, "INT8", "roll input channel" + _STORED, 1, 16),
-    _ac("RCMAP_PITCH", 2, "INT8", "pitch input channel" + _STORED, 1, 16),
-    _ac("RCMAP_THROTTLE", 3, "INT8", "throttle input channel" + _STORED, 1, 16),
-    _ac("RCMAP_YAW", 4, "INT8", "yaw input channel" + _STORED, 1, 16),
-    _ac("FLTMODE_CH", 5, "INT8", "flight-mode switch channel (0 none)" + _STORED, 0, 16),
+    _ac("THR_DZ", 100, "INT16", "throttle dead band around mid stick in ALT_HOLD, LOITER, POSHOLD (of 1000)",
+        0, 300, acts=True),
+    # RC input (RC_Channel, RC_Channels): the simulated radio, overrides and MANUAL_CONTROL (autopilot/radio.py)
+    _ac("RCMAP_ROLL", 1, "INT8", "roll input channel", 1, 16, acts=True),
+    _ac("RCMAP_PITCH", 2, "INT8", "pitch input channel", 1, 16, acts=True),
+    _ac("RCMAP_THROTTLE", 3, "INT8", "throttle input channel", 1, 16, acts=True),
+    _ac("RCMAP_YAW", 4, "INT8", "yaw input channel", 1, 16, acts=True),
+    _ac("FLTMODE_CH", 5, "INT8", "flight-mode switch channel (0 none)", 0, 16, acts=True),
+    _ac("RC_OVERRIDE_TIME", 3.0, "REAL32", "RC override timeout (s; 0 overrides off, -1 never time out)", -1.0,
+        120.0, acts=True),
+    _ac("FS_THR_ENABLE", 1, "INT8", "radio failsafe when the pilot's input stops in a pilot mode: 0 off, 1 RTL, "
+        "2 RTL, 3 land, 4 SmartRTL or RTL, 5 SmartRTL or land, 6 DO_LAND_START or RTL, 7 brake or land", 0, 7,
+        acts=True),
+    _ac("FS_THR_VALUE", 975, "INT16", "throttle PWM below which the radio is lost" + _STORED, 910, 1100),
 ]
-_AC_SPECS += [_ac(f"FLTMODE{_n}", 0, "INT8", f"flight mode of switch position {_n} (0 STABILIZE)" + _STORED, 0, 29)
+_AC_SPECS += [_ac(f"FLTMODE{_n}", 0, "INT8", f"flight mode of switch position {_n} (ArduCopter's number; "
+                  "0 STABILIZE)", 0, 29, acts=True)
               for _n in range(1, 7)]
 for _ch in range(1, 17):
-    _AC_SPECS += [_ac(f"RC{_ch}_MIN", 1100, "INT16", f"RC{_ch} minimum PWM (us)" + _STORED, 800, 2200),
-                  _ac(f"RC{_ch}_TRIM", 1500, "INT16", f"RC{_ch} trim PWM (us)" + _STORED, 800, 2200),
-                  _ac(f"RC{_ch}_MAX", 1900, "INT16", f"RC{_ch} maximum PWM (us)" + _STORED, 800, 2200),
-                  _ac(f"RC{_ch}_REVERSED", 0, "INT8", f"RC{_ch} reversed" + _STORED, 0, 1),
-                  _ac(f"RC{_ch}_DZ", 0, "INT16", f"RC{_ch} dead zone (us)" + _STORED, 0, 200)]
+    _AC_SPECS += [_ac(f"RC{_ch}_MIN", 1100, "INT16", f"RC{_ch} minimum PWM (us)", 800, 2200, acts=True),
+                  _ac(f"RC{_ch}_TRIM", 1500, "INT16", f"RC{_ch} trim PWM (us)", 800, 2200, acts=True),
+                  _ac(f"RC{_ch}_MAX", 1900, "INT16", f"RC{_ch} maximum PWM (us)", 800, 2200, acts=True),
+                  _ac(f"RC{_ch}_REVERSED", 0, "INT8", f"RC{_ch} reversed", 0, 1, acts=True),
+                  _ac(f"RC{_ch}_DZ", 0, "INT16", f"RC{_ch} dead zone (us)", 0, 200, acts=True)]
 _AC_SPECS += [
     # arming (AP_Arming): uqh's pre-arm checks always run (navigation/prearm.py)
     _ac("ARMING_CHECK", 1, "INT32", "pre-arm checks bitmask (1 all)" + _STORED, 0, 2 ** 31 - 1),

@@ -137,6 +137,40 @@ class FlyVelocity(NavTarget):
     z_min_m: float = 0.5
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class PilotAngle(NavTarget):
+    """STABILIZE and ALT_HOLD (ArduCopter's): the lean angles from the roll and pitch
+    sticks up to ANGLE_MAX, the nose turned at the yaw stick's rate; with
+    manual_throttle the throttle stick is the collective thrust (mid stick = hover),
+    otherwise it is a climb rate around a dead band (the height held when centred). The
+    sticks come with the PilotInput (Guidance.set_pilot)."""
+    manual_throttle: bool = True
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class PilotVelocity(NavTarget):
+    """LOITER and POSHOLD: a horizontal velocity from the sticks (up to LOIT_SPEED),
+    braking to a held position when they are centred (LOITER: ArduCopter's AC_Loiter
+    drag, LOIT_BRK_DELAY, LOIT_BRK_ACCEL and LOIT_BRK_JERK; poshold: at once, at
+    PHLD_BRAKE_ANGLE reached at PHLD_BRAKE_RATE); the climb rate from the throttle as
+    ALT_HOLD, the nose at the yaw stick's rate."""
+    poshold: bool = False
+
+
+# -- the pilot's sticks (the radio and MANUAL_CONTROL, normalised outside the core) ------
+@dataclass(frozen=True, slots=True)
+class PilotInput:
+    """The sticks as ArduCopter's control_in, normalised: roll (right > 0), pitch
+    (forward > 0: nose down), yaw (clockwise > 0) in -1..1 after the trims and dead
+    zones, throttle 0..1 (0 at RCn_MIN); live: a ground station's overrides or
+    MANUAL_CONTROL drive them now (their loss in a pilot mode is the radio failsafe)."""
+    roll: float = 0.0
+    pitch: float = 0.0
+    throttle: float = 0.0
+    yaw: float = 0.0
+    live: bool = False
+
+
 # -- navigation -> guidance: where the nose points (separate from the course) ----------
 YAW_COURSE, YAW_FIXED, YAW_ROI, YAW_RATE = 0, 1, 2, 3
 
@@ -157,7 +191,8 @@ class YawTarget:
 
 # -- guidance -> control --------------------------------------------------------------
 MOTORS_OFF, MOTORS_IDLE, MOTORS_RUN = 0, 1, 2
-COURSE, VELOCITY = 0, 1
+COURSE, VELOCITY, ATTITUDE = 0, 1, 2      # Setpoint.horizontal
+HEIGHT, THRUST = 0, 1                     # Setpoint.vertical
 
 
 class Setpoint:
@@ -165,10 +200,12 @@ class Setpoint:
     speed_mps) or a velocity (VELOCITY: vx_mps, vy_mps, ENU); a height z_m with its
     rate vz_mps; the nose heading yaw_rad; and the motor state. accel_fwd_mps2 (COURSE):
     the slope of the speed profile being flown (dU/dt, m/s^2), fed forward by the
-    speed loop so that it tracks a braking ramp without its lag (docs/paper.md §8)."""
+    speed loop so that it tracks a braking ramp without its lag (docs/paper.md §8).
+    A pilot flies ATTITUDE (theta_d_rad, phi_d_rad as Eq. 1) and, in STABILIZE,
+    vertical THRUST: throttle 0..1 (0.5 = hover) instead of the height z_m."""
 
     __slots__ = ("motors", "horizontal", "course_rad", "speed_mps", "vx_mps", "vy_mps",
-                 "z_m", "vz_mps", "yaw_rad", "accel_fwd_mps2")
+                 "z_m", "vz_mps", "yaw_rad", "accel_fwd_mps2", "theta_d_rad", "phi_d_rad", "vertical", "throttle")
 
     def __init__(self):
         self.motors = MOTORS_OFF
@@ -181,6 +218,10 @@ class Setpoint:
         self.vz_mps = 0.0
         self.yaw_rad = 0.0
         self.accel_fwd_mps2 = 0.0
+        self.theta_d_rad = 0.0
+        self.phi_d_rad = 0.0
+        self.vertical = HEIGHT
+        self.throttle = 0.0
 
 
 # -- statuses (read by the next stage up, by telemetry and by reports) ----------------

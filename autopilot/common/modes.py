@@ -7,6 +7,8 @@ import enum
 
 class Mode(enum.Enum):
     STABILIZE = "STABILIZE"
+    ALT_HOLD = "ALT_HOLD"
+    POSHOLD = "POSHOLD"
     AUTO = "AUTO"
     GUIDED = "GUIDED"
     LOITER = "LOITER"

@@ -13,7 +13,8 @@ import math
 from dataclasses import dataclass
 
 from ..common.frames import wrap_pi
-from ..common.messages import COURSE, MOTORS_IDLE, MOTORS_OFF, ControlStatus
+from ..common.frames import GRAVITY_MPS2
+from ..common.messages import COURSE, MOTORS_IDLE, MOTORS_OFF, VELOCITY, ControlStatus
 from .airframe import QBALL_X4, Airframe
 from .attitude import FuzzyPD
 from .height import HeightPID
@@ -96,11 +97,17 @@ class Controller:
         theta, phi, psi = m.theta, m.phi, m.psi
         if sp.horizontal == COURSE:
             ax, ay = vel.cruise_accel(dt, sp.speed_mps, sp.course_rad, m.vx, m.vy, psi, sp.accel_fwd_mps2)
-        else:
+            theta_d, phi_d = vel.attitude_targets(ax, ay)
+        elif sp.horizontal == VELOCITY:
             ax, ay = vel.hold_accel(sp.vx_mps, sp.vy_mps, m.vx, m.vy, psi)
-        theta_d, phi_d = vel.attitude_targets(ax, ay)
+            theta_d, phi_d = vel.attitude_targets(ax, ay)
+        else:                        # ATTITUDE: a pilot's lean angles (guidance/pilot.py)
+            theta_d, phi_d = sp.theta_d_rad, sp.phi_d_rad
         psi_d = sp.yaw_rad
-        uz = self.height.thrust(dt, sp.z_m, sp.vz_mps, m.z, m.vz, theta, phi)
+        if sp.vertical:              # THRUST: STABILIZE's throttle stick
+            uz = self.manual_thrust(sp.throttle, theta, phi)
+        else:
+            uz = self.height.thrust(dt, sp.z_m, sp.vz_mps, m.z, m.vz, theta, phi)
         # Eq. 15-17
         u_th = self.pitch.torque(theta_d - theta, m.theta_rate)
         u_ph = self.roll.torque(phi_d - phi, m.phi_rate)
@@ -108,6 +115,20 @@ class Controller:
         st.theta_d, st.phi_d, st.psi_d, st.uz_N = theta_d, phi_d, psi_d, uz
         st.pwm = self.mixer.mix(uz, u_th, u_ph, u_ps)
         return st.pwm
+
+    def manual_thrust(self, throttle: float, theta: float, phi: float) -> float:
+        """STABILIZE's throttle stick (0..1) -> the collective uz (N): mid stick the
+        hover thrust (Copter::get_pilot_desired_throttle's curve, in two straight
+        pieces), full stick all four rotors' thrust, divided by cos theta cos phi as
+        ArduCopter's angle boost (ATC_ANGLE_BOOST)."""
+        self.height.reset()
+        a = self.cfg.airframe
+        hover = a.mass_kg * GRAVITY_MPS2
+        full = 4.0 * a.km_N * a.uc_max
+        t = min(max(throttle, 0.0), 1.0)
+        uz = hover * t / 0.5 if t < 0.5 else hover + (full - hover) * (t - 0.5) / 0.5
+        ct = math.cos(theta) * math.cos(phi)
+        return uz / (ct if ct > 0.5 else 0.5)
 
 
 def _fz(r: FuzzyRange):

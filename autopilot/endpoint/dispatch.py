@@ -121,6 +121,22 @@ def _set_gps_global_origin(vs, m, link, peer, now):
     return []
 
 
+def _rc_override(vs, m, link, peer, now):
+    """RC_CHANNELS_OVERRIDE (the server already checked target_system, 0 or ours): only
+    from SYSID_MYGCS, as ArduPilot (GCS_MAVLINK::handle_rc_channels_override)."""
+    if m.get_srcSystem() == vs.p["SYSID_MYGCS"]:
+        vs.flight.rc_override([getattr(m, f"chan{i}_raw", 0) for i in range(1, 19)])
+    return []
+
+
+def _manual_control(vs, m, link, peer, now):
+    """MANUAL_CONTROL (QGC's joystick): to our system id exactly and from SYSID_MYGCS, as
+    ArduPilot; the axes override the stick channels (buttons are not used)."""
+    if int(m.target) == vs.sysid and m.get_srcSystem() == vs.p["SYSID_MYGCS"]:
+        vs.flight.manual_control(int(m.x), int(m.y), int(m.z), int(m.r))
+    return []
+
+
 MESSAGE_HANDLERS = {
     "HEARTBEAT": _heartbeat,
     "COMMAND_LONG": _command,
@@ -136,6 +152,8 @@ MESSAGE_HANDLERS = {
     "TIMESYNC": _timesync,
     "REQUEST_DATA_STREAM": _request_data_stream,
     "SET_GPS_GLOBAL_ORIGIN": _set_gps_global_origin,
+    "RC_CHANNELS_OVERRIDE": _rc_override,
+    "MANUAL_CONTROL": _manual_control,
 }
 # the protocols that take every message type of their prefix (MISSION_COUNT, _REQUEST_INT, ...)
 PREFIX_HANDLERS = (("MISSION_", _mission), ("PARAM_", _param))

@@ -330,9 +330,10 @@ class Streams(MessageBuilder):
                                                      b"\0" * 8, 0, 0, 0x0155C1D0, b"\0" * 18)
 
     def rc_channels(self):
-        """No RC receiver in uqh's SITL: as ArduCopter with no RC input, no valid channels
-        (chancount 0, values 0) and the RSSI unknown (255)."""
-        return mav.MAVLink_rc_channels_message(self._ms(), 0, *([0] * 18), 255)
+        """The 18 channels of the simulated transmitter with the ground station's overrides
+        (autopilot/radio.py); the RSSI 254: the simulated receiver always has its signal."""
+        ch = self.vs.flight.rc_channels()
+        return mav.MAVLink_rc_channels_message(self._ms(), len(ch), *ch, 254)
 
     def servo_output(self):
         """The four rotor commands as PWM: 1000 us (0) .. 2000 us (uc_max), servo 1..4."""

@@ -20,10 +20,11 @@ import math
 from dataclasses import dataclass
 
 from ..common.frames import wrap_pi
-from ..common.messages import (COURSE, DONE, MOTORS_IDLE, MOTORS_OFF, MOTORS_RUN, NO_PATH, VELOCITY, YAW_FIXED,
-                               YAW_RATE, YAW_ROI, FlyLeg, FlyVelocity, GuidanceStatus, HoldAt, LandAt,
-                               MotorsIdle, MotorsOff, Setpoint, TakeOff)
+from ..common.messages import (COURSE, DONE, HEIGHT, MOTORS_IDLE, MOTORS_OFF, MOTORS_RUN, NO_PATH, VELOCITY,
+                               YAW_FIXED, YAW_RATE, YAW_ROI, FlyLeg, FlyVelocity, GuidanceStatus, HoldAt, LandAt,
+                               MotorsIdle, MotorsOff, PilotAngle, PilotInput, PilotVelocity, Setpoint, TakeOff)
 from .follower import LegFollower
+from .pilot import PilotConfig, PilotGuidance
 
 
 U_3D_MIN_MPS = 0.3         # the slowest a 3-D leg slows to for its height (a stop short never arrives)
@@ -44,6 +45,7 @@ class GuidanceConfig:
     accel_mps2: float = 3.0     # WPNAV_ACCEL: the hold's braking
     yaw_slew_radps: float = math.radians(60.0)   # a fixed heading's default turn rate (ArduCopter's auto-yaw slew)
     speed_max_mps: float = 20.0  # the fastest velocity target flown
+    pilot: PilotConfig = PilotConfig()   # the pilot modes (guidance/pilot.py)
 
 
 class Guidance:
@@ -63,9 +65,16 @@ class Guidance:
         self._next_guid = -math.inf
         self._running = False
         self.yaw_d = None               # the nose target when a YawTarget steers it (rad, ENU)
+        self.pilot = PilotGuidance(cfg.pilot)
+        self.sticks = PilotInput()      # the pilot's, for the pilot targets (set_pilot)
 
     def configure(self, cfg: GuidanceConfig) -> None:
         self.cfg = cfg
+        self.pilot.configure(cfg.pilot)
+
+    def set_pilot(self, sticks: PilotInput) -> None:
+        """The pilot's sticks, as they change (the pilot targets fly them)."""
+        self.sticks = sticks
 
     # -- the step --------------------------------------------------------------------------
     def step(self, target, m, dt: float, speed_mps: float, yaw=None) -> Setpoint:
@@ -195,6 +204,9 @@ class Guidance:
         elif isinstance(target, FlyVelocity):
             self._velocity(target, m, dt)
             return
+        elif isinstance(target, (PilotAngle, PilotVelocity)):
+            self._pilot(target, m, dt)
+            return
         self._position_hold(m, speed_mps)
         sp.z_m = self.z_d
         sp.vz_mps = vz_d
@@ -314,8 +326,21 @@ class Guidance:
         st.z_target_m = self.z_d
         st.speed_target_mps = v
 
+    def _pilot(self, target, m, dt: float) -> None:
+        """The pilot modes (guidance/pilot.py): the sticks to a setpoint."""
+        pg = self.pilot
+        if isinstance(target, PilotAngle):
+            self.z_d, self.psi_d = pg.angle(self.sp, self.sticks, target.manual_throttle, self.z_d, self.psi_d, m, dt)
+        else:
+            self.z_d, self.psi_d = pg.velocity(self.sp, self.sticks, target.poshold, self.z_d, self.psi_d, m, dt)
+        self.hold = (m.x, m.y, self.z_d)
+        st = self.status
+        st.z_target_m = self.z_d
+        st.speed_target_mps = math.hypot(pg.vx, pg.vy)
+
     def _begin(self, target, m) -> None:
         st = self.status
+        self.sp.vertical = HEIGHT        # (only a pilot's STABILIZE flies the thrust itself)
         if not self._running:
             self.psi_d = m.psi
         if not isinstance(self.target, FlyLeg):
@@ -350,6 +375,10 @@ class Guidance:
         elif isinstance(target, LandAt):
             self.hold = (target.x_m, target.y_m, 0.0)
             self.z_d = m.z
+        elif isinstance(target, (PilotAngle, PilotVelocity)):
+            self.pilot.begin(m)
+            if not self._running or self.z_d < 0.5:
+                self.z_d = m.z
         if not isinstance(target, FlyLeg):
             st.follow = DONE
 

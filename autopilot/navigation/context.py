@@ -13,9 +13,11 @@ from __future__ import annotations
 import enum
 import math
 
-from ..common.events import Severity, StatusText
+from ..common.events import Landed, Severity, StatusText
 from ..common.frames import wrap_pi
 from ..common.messages import YAW_FIXED, YAW_RATE, YAW_ROI, FlyLeg, FlyVelocity, HoldAt, LandAt, TakeOff, YawTarget
+from ..common.messages import PilotInput
+from ..guidance.pilot import PilotConfig
 from .land_detector import LandDetector
 
 GUIDED_MIN_ALT_M = 0.5          # a GUIDED target lower than this above home is refused
@@ -39,7 +41,7 @@ class NavContext:
 
     __slots__ = ("_nav", "m", "t", "target", "target_done", "leg_end", "cruise_alt_m", "speed_override",
                  "leg_speed_mps", "yaw", "rtl", "brake", "dr_landed_z", "after", "velocity_until", "land",
-                 "safe_point")
+                 "safe_point", "pilot", "pilot_cfg")
 
     def __init__(self, nav, safe_point):
         self._nav = nav
@@ -59,6 +61,8 @@ class NavContext:
         self.after = After.NOTHING
         self.velocity_until = None       # a GUIDED velocity target's expiry
         self.land = LandDetector()
+        self.pilot = PilotInput()        # the pilot's sticks now (set_pilot)
+        self.pilot_cfg = PilotConfig()   # the pilot modes' configuration (Navigator.configure)
 
     def enter_mode(self) -> None:
         """What a mode change clears. The speed goes back to WPNAV_SPEED as ArduCopter's
@@ -91,6 +95,17 @@ class NavContext:
     @property
     def mode(self):
         return self._nav.mode
+
+    def set_pilot(self, p: PilotInput) -> None:
+        """The pilot's sticks changed: a live pilot's input stopping (or coming back) is
+        the radio failsafe's, carried out by the navigator's failsafe response."""
+        self._nav._response.pilot_changed(p)
+
+    def set_landed(self, landed: bool) -> None:
+        """A pilot mode took off (False) or settled on the ground (True, told as Landed)."""
+        if landed and not self._nav.landed:
+            self._nav.emit(Landed())
+        self._nav.landed = landed
 
     @property
     def mission(self):

@@ -43,6 +43,9 @@ ACT_NONE, ACT_LAND, ACT_RTL, ACT_SMARTRTL, ACT_SMARTRTL_LAND, ACT_TERMINATE, ACT
 # FS_GCS_ENABLE -> action (2 "continue in AUTO" became FS_OPTIONS in 4.0: now RTL)
 GCS_ACTIONS = {0: ACT_NONE, 1: ACT_RTL, 2: ACT_RTL, 3: ACT_SMARTRTL, 4: ACT_SMARTRTL_LAND, 5: ACT_LAND,
                6: ACT_AUTO_LAND_START, 7: ACT_BRAKE_LAND}
+# FS_THR_ENABLE -> action (2 "continue the mission in AUTO" is RTL in a pilot mode)
+THR_ACTIONS = {0: ACT_NONE, 1: ACT_RTL, 2: ACT_RTL, 3: ACT_LAND, 4: ACT_SMARTRTL, 5: ACT_SMARTRTL_LAND,
+               6: ACT_AUTO_LAND_START, 7: ACT_BRAKE_LAND}
 # FENCE_ACTION -> action (0 report only)
 FENCE_ACTIONS = {0: ACT_NONE, 1: ACT_RTL, 2: ACT_LAND, 3: ACT_SMARTRTL, 4: ACT_BRAKE_LAND, 5: ACT_SMARTRTL_LAND}
 
@@ -90,6 +93,7 @@ class FailsafeConfig:
     ekf_thresh: float = 0.8          # FS_EKF_THRESH (0: the check is off)
     ekf_timeout_s: float = 1.0       # ArduCopter: EKF_CHECK_ITERATIONS_MAX (10) at 10 Hz
     crash_check: bool = True         # FS_CRASH_CHECK (ArduCopter's default 1)
+    thr_enable: int = 1              # FS_THR_ENABLE: the radio failsafe's action (0 off)
 
 
 @dataclass(frozen=True)
@@ -107,6 +111,7 @@ class FenceConfig:
 
 class FailsafeKind(enum.Enum):
     GCS = "gcs"
+    RADIO = "radio"
     BATTERY = "battery"
     EKF = "ekf"
     FENCE = "fence"
@@ -133,6 +138,7 @@ class Failsafes:
         self.fence = FenceMonitor(fence_cfg or FenceConfig())
         self.gcs_last_t = None       # sim time of the last GCS heartbeat (None: never seen)
         self.gcs_active = False
+        self.radio_active = False    # the radio failsafe (the pilot's input stopped)
         self.batt_level = 0          # 0 none, 1 low, 2 critical (the highest reached)
         self._low_since = None
         self._crt_since = None
@@ -213,6 +219,28 @@ class Failsafes:
         else:
             msg = "GCS Failsafe"
         return FailsafeAction(FailsafeKind.GCS, action, disarm, (FailsafeTriggered("gcs", msg),))
+
+    # -- radio ----------------------------------------------------------------------------
+    def radio(self, live: bool, armed: bool, landed: bool, mode: Mode):
+        """Copter::failsafe_radio_on_event / _off_event, when a live pilot's input stops
+        (live False) or comes back: in a pilot mode only (uqh's radio is simulated:
+        what stops is a ground station's overrides or MANUAL_CONTROL); on the ground
+        it disarms. FS_THR_ENABLE picks the action (its values as FS_GCS_ENABLE's, 3
+        land). -> a FailsafeAction or None."""
+        if live:
+            if not self.radio_active:
+                return None
+            self.radio_active = False
+            return FailsafeAction(FailsafeKind.RADIO, ACT_NONE, events=(FailsafeCleared("radio", "Radio Failsafe Cleared"),))
+        c = self.cfg
+        if c.thr_enable == 0 or not armed or MODES[mode].is_autopilot:
+            return None
+        self.radio_active = True
+        if should_disarm(armed, landed):
+            return FailsafeAction(FailsafeKind.RADIO, ACT_NONE, True,
+                                  (FailsafeTriggered("radio", "Radio Failsafe - Disarming"),))
+        action = THR_ACTIONS.get(c.thr_enable, ACT_LAND)
+        return FailsafeAction(FailsafeKind.RADIO, action, False, (FailsafeTriggered("radio", "Radio Failsafe"),))
 
     # -- battery ------------------------------------------------------------------------
     def _battery_action(self) -> int:

@@ -30,6 +30,16 @@ class FailsafeResponse:
                     nav.emit(FailsafeTriggered("ekf", f"EKF Failsafe: changed to {nav.mode.value} Mode",
                                                Severity.CRITICAL))
 
+    def pilot_changed(self, p) -> None:
+        """The sticks (PilotInput) changed: a live pilot's input stopping, or coming
+        back, is the radio failsafe's (failsafe.py Failsafes.radio)."""
+        nav = self._nav
+        was, nav.ctx.pilot = nav.ctx.pilot.live, p
+        if was != p.live:
+            act = nav.failsafes.radio(p.live, nav.armed, nav.landed, nav.mode)
+            if act is not None:
+                self.carry_out((act,))
+
     def do_action(self, action: int) -> None:
         """Copter::do_failsafe_action."""
         nav = self._nav

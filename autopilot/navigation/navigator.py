@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 from ..common.events import ArmedChanged, HomeChanged, Landed, ModeChanged, Severity, StatusText
 from ..common.messages import FlyLeg, FlyVelocity, HoldAt, LandAt, MotorsIdle, MotorsOff, NavStatus, TakeOff
+from ..guidance.pilot import PilotConfig
 from ..common.modes import Mode
 from .context import DR_LAND_FLOOR_M, After, NavContext
 from .failsafe import FailsafeConfig, Failsafes, FenceConfig
@@ -84,15 +85,17 @@ class Navigator:
         self.set_roi, self.clear_yaw, self.condition_yaw = c.set_roi, c.clear_yaw, c.condition_yaw
         self.yaw_reached, self.yaw_rate, self.hold_here, self.set_speed = (c.yaw_reached, c.yaw_rate, c.hold_here,
                                                                            c.set_speed)
-        self.refuse = c.refuse
+        self.refuse, self.set_pilot = c.refuse, c.set_pilot          # (PilotInput: the sticks changed)
         self.guided_position = self.goto = partial(guided.fly_to, c)   # (x, y, z ENU[, yaw]) -> accepted
         self.guided_velocity = partial(guided.fly_velocity, c)         # (vx, vy, vz[, yaw])
         self.guided_yaw = partial(guided.set_yaw, c)                   # (YawTarget)
         self.set_mission = partial(auto.replace_mission, c)            # (items)
         self.set_current = partial(auto.make_current, c)               # (index) -> accepted
 
-    def configure(self, cfg: NavConfig, fs: FailsafeConfig | None = None, fence: FenceConfig | None = None) -> None:
+    def configure(self, cfg: NavConfig, fs: FailsafeConfig | None = None, fence: FenceConfig | None = None,
+                  pilot: PilotConfig | None = None) -> None:
         self.cfg = cfg
+        self.ctx.pilot_cfg = pilot or self.ctx.pilot_cfg
         if fs is not None:
             self.failsafes.configure(fs, fence or self.failsafes.fence.cfg)
 
@@ -297,8 +300,9 @@ class Navigator:
         m = self.ctx.m
         if m is None:
             return self.refuse("Arm: waiting for sensor data")
-        if not self._active.allows_arming:
-            return self.refuse("Arm: Mode not armable")
+        why = self._active.arm_check(self.ctx) if self._active.allows_arming else "Arm: Mode not armable"
+        if why:
+            return self.refuse(why)
         fails = self.prearm_failures()
         if fails:
             return self.refuse(fails[0])

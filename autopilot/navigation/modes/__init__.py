@@ -13,18 +13,23 @@ from .auto import AutoMode, AutoStage
 from .base import FlightMode, NoSubState
 from .guided import GuidedMode, GuidedSubMode
 from .land import LandMode
-from .loiter import BrakeMode, LoiterMode, StabilizeMode
+from .althold import AltHoldMode
+from .loiter import BrakeMode, LoiterMode
+from .poshold import PosHoldMode
 from .rtl import RtlMode, RtlStage
+from .stabilize import StabilizeMode
 
 MODES: dict[Mode, FlightMode] = {
-    Mode.STABILIZE: StabilizeMode(),     # no pilot here: holds
+    Mode.STABILIZE: StabilizeMode(),     # the pilot modes: modes/pilot.py
+    Mode.ALT_HOLD: AltHoldMode(),
     Mode.AUTO: AutoMode(),               # armable, as AUTO_OPTIONS "allow arming"
     Mode.GUIDED: GuidedMode(),
     Mode.LOITER: LoiterMode(),
     Mode.RTL: RtlMode(),
     Mode.LAND: LandMode(),
+    Mode.POSHOLD: PosHoldMode(),
     Mode.BRAKE: BrakeMode(),
 }
 
-__all__ = ["MODES", "AutoMode", "AutoStage", "BrakeMode", "FlightMode", "GuidedMode", "GuidedSubMode", "LandMode",
+__all__ = ["MODES", "AltHoldMode", "PosHoldMode", "AutoMode", "AutoStage", "BrakeMode", "FlightMode", "GuidedMode", "GuidedSubMode", "LandMode",
            "LoiterMode", "NoSubState", "RtlMode", "RtlStage", "StabilizeMode"]

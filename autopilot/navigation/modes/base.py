@@ -22,7 +22,7 @@ class NoSubState(enum.Enum):
 
 class FlightMode:
     allows_arming = True        # may the vehicle be armed in this mode (ArduCopter's rules)
-    requires_position = True    # Mode::requires_GPS (uqh has no pilot: its STABILIZE holds a position)
+    requires_position = True    # Mode::requires_GPS
     is_autopilot = True         # Mode::is_autopilot (FS_OPTIONS "continue in pilot controlled modes")
     is_landing = False          # Mode::is_landing (FS_OPTIONS "continue if landing")
     crash_check_enabled = True  # Mode::crash_check_enabled (ArduCopter: off in ACRO, FLIP, THROW; uqh has none)
@@ -40,6 +40,10 @@ class FlightMode:
                 ctx.land_at(*ctx.leg_end) if isinstance(tgt, FlyLeg) else ctx.land_at(ctx.m.x, ctx.m.y)
             else:
                 hold_after(ctx, tgt)
+
+    def arm_check(self, ctx: NavContext) -> str | None:
+        """The mode's own reason to refuse arming (None: none): the pilot modes' throttle."""
+        return None
 
     def on_inactive(self, ctx: NavContext) -> None:
         """Left for another mode (ArduCopter's Mode::exit)."""
