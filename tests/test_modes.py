@@ -72,16 +72,17 @@ def texts(events):
 
 def test_the_modes_armable_as_arducopter_and_each_entered_by_its_object():
     armable = {m for m, mode in MODES.items() if mode.allows_arming}
-    assert armable == {Mode.STABILIZE, Mode.AUTO, Mode.GUIDED, Mode.LOITER}
-    assert [m for m, mode in MODES.items() if not mode.requires_position] == [Mode.LAND]
+    assert armable == {Mode.STABILIZE, Mode.ALT_HOLD, Mode.AUTO, Mode.GUIDED, Mode.LOITER, Mode.POSHOLD}
+    assert {m for m, mode in MODES.items() if not mode.requires_position} == {Mode.STABILIZE, Mode.ALT_HOLD, Mode.LAND}
     assert [m for m, mode in MODES.items() if mode.is_landing] == [Mode.LAND]
     s = Stream(mode=Mode.BRAKE)
     assert not s.nav.arm()
     assert texts(s.events())[-1] == "Arm: Mode not armable"
 
 
-@pytest.mark.parametrize("mode", [Mode.LOITER, Mode.BRAKE, Mode.STABILIZE, Mode.GUIDED])
+@pytest.mark.parametrize("mode", [Mode.LOITER, Mode.POSHOLD, Mode.BRAKE, Mode.GUIDED])
 def test_a_holding_mode_holds_where_it_is_flying_and_idles_on_the_ground(mode):
+    # (STABILIZE held before there was a pilot; it flies the sticks now: tests/test_pilot.py)
     s = Stream()
     assert s.nav.arm()
     s.nav.set_mode(Mode.LOITER if mode is not Mode.LOITER else Mode.STABILIZE)

@@ -81,15 +81,15 @@ def test_ekf_status_report_tells_what_the_estimator_has():
     assert fresh.streams.ekf_status().flags == mav.EKF_UNINITIALIZED
 
 
-def test_servo_output_raw_is_the_motor_commands_and_rc_channels_the_missing_receiver():
+def test_servo_output_raw_is_the_motor_commands_and_rc_channels_the_transmitter():
     v = hover()
     s = request(v, mav.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW)
     pwm = v.flight.pwm
     servos = [s.servo1_raw, s.servo2_raw, s.servo3_raw, s.servo4_raw]
     assert all(abs(a - (1000 + 1000 * u)) <= 1 for a, u in zip(servos, pwm))
     assert 1000 < s.servo1_raw < 2000 and s.servo5_raw == 0 and s.port == 0
-    rc = request(v, mav.MAVLINK_MSG_ID_RC_CHANNELS)
-    assert rc.chancount == 0 and rc.chan1_raw == 0 and rc.rssi == 255
+    rc = request(v, mav.MAVLINK_MSG_ID_RC_CHANNELS)      # the simulated transmitter (issue 17)
+    assert rc.chancount == 18 and rc.chan1_raw == 1500 and rc.chan3_raw == 1100 and rc.rssi == 254
 
 
 def test_position_and_attitude_targets_come_from_the_setpoints():

@@ -134,7 +134,7 @@ class Streams(MessageBuilder):
     def heartbeat(self):
         st = self.vs.flight.nav_status()
         base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
-        if st.mode is not Mode.STABILIZE:
+        if st.mode is not Mode.STABILIZE and st.mode is not Mode.ALT_HOLD:   # (ArduCopter: position control on)
             base |= mav.MAV_MODE_FLAG_GUIDED_ENABLED
         if st.armed:
             base |= mav.MAV_MODE_FLAG_SAFETY_ARMED
