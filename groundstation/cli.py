@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 from autopilot.common.cli import EXIT_BAD_INPUT as EXIT_BAD
-from autopilot.common.cli import EXIT_NOT_REACHED, EXIT_OK, OneLineParser
+from autopilot.common.cli import EXIT_NOT_REACHED, EXIT_OK, OneLineParser, check_instance
 from autopilot.mavlink.dialect import FORCE_ARM_MAGIC, mav
 from autopilot.mavlink.items import FENCE, MISSION
 from autopilot.mavlink.modes import MODE_NUMBERS
@@ -334,10 +334,18 @@ def cmd_fly(args):
     connect = getattr(args, "connect", None)
     if args.rebase and connect is None:
         return fail("--rebase needs --connect: a flight started here uses the scenario's own home")
+    instance = getattr(args, "instance", None)
+    if instance is not None:
+        if connect is not None:
+            return fail("--instance and --connect: give one (--instance starts the vehicle)")
+        try:
+            check_instance(instance)
+        except ValueError as e:
+            return fail(str(e))
     out = Path(args.out)
     summary = fly(plan, out, speed=args.speed, seed=args.seed, connect=connect,
                   connect_timeout=args.timeout if connect else 30.0, scenario_path=scn.source,
-                  rebase=args.rebase)
+                  rebase=args.rebase, instance=instance)
     print(f"{plan.scenario.name}: {summary['outcome']} | flight {summary['flight_time_s']} s | "
           f"clearance {summary['min_clearance_m']} m | xtrack rms {summary['xtrack_rms_m']} m | "
           f"last 50 m {summary['xtrack_rms_last50_m']} m | sim {summary['sim_time_s']} s in "
@@ -399,6 +407,9 @@ def build_parser():
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--rebase", action="store_true",
                    help="with --connect: fly the scenario about the vehicle's home (ENU offsets kept)")
+    p.add_argument("--instance", type=int, metavar="N",
+                   help="start the vehicle as instance N (SITL -I N: sim 4560 + 10 N, this ground station on "
+                   "14550 + 10 N, 14540 + 10 N free for MAVProxy or QGC to watch, system N + 1); default: free ports")
     p = add("plot", cmd_plot, "Fig. 6/7 pictures from a report folder or a flight.tlog")
     p.add_argument("source")
     p.add_argument("--out", help="folder for the pictures (default: next to the source)")

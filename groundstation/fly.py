@@ -26,7 +26,7 @@ import threading
 import time
 from pathlib import Path
 
-from autopilot.common.cli import Outcome
+from autopilot.common.cli import Outcome, gcs_ports, sim_port
 from autopilot.common.frames import attitude_ned_to_enu
 from autopilot.mavlink.dialect import mav
 from autopilot.mavlink.items import FENCE, MISSION
@@ -258,7 +258,11 @@ def _sim_crash(lines):
 
 
 def fly(plan: Plan, out: Path, speed: str = "max", seed: int = 0, connect: str | None = None,
-        connect_timeout: float = 20.0, scenario_path: str | None = None, rebase: bool = False) -> dict:
+        connect_timeout: float = 20.0, scenario_path: str | None = None, rebase: bool = False,
+        instance: int | None = None) -> dict:
+    """instance N: the children as vehicle N (--instance N: SITL -I N's ports, system N + 1),
+    this ground station on 14550 + 10 N, 14540 + 10 N left for another (MAVProxy, QGC)
+    to watch; without it, free ports."""
     tmp = tempfile.mkdtemp(prefix="uqh-fly-")
     tlog = Path(tmp) / "flight.tlog"
     procs = Processes(tmp) if connect is None else NoProcesses()
@@ -268,14 +272,18 @@ def fly(plan: Plan, out: Path, speed: str = "max", seed: int = 0, connect: str |
         try:
             cpu = []
             if connect is None:
-                p_sim, p_gcs = free_udp_port(), free_udp_port()
+                if instance is None:
+                    p_sim, p_gcs = free_udp_port(), free_udp_port()
+                    links = ["--sim", f"udpin:127.0.0.1:{p_sim}", "--gcs", f"udpout:127.0.0.1:{p_gcs}"]
+                else:
+                    p_sim, p_gcs = sim_port(instance), gcs_ports(instance)[0]
+                    links = ["--instance", str(instance)]      # its default links: both GCS ports
                 gcs = Gcs(f"udpin:127.0.0.1:{p_gcs}", tlog=tlog)
                 cores = sorted(os.sched_getaffinity(0))
                 if PIN_LOCKSTEP and speed == "max" and len(cores) > 1:
                     cpu = ["--cpu", str(cores[-1])]   # lockstep pair on one core, the GCS elsewhere
                 py = sys.executable
-                procs.start([py, "-m", "autopilot", "--sim", f"udpin:127.0.0.1:{p_sim}",
-                             "--gcs", f"udpout:127.0.0.1:{p_gcs}", "--storage", tmp] + cpu, "uqh-autopilot")
+                procs.start([py, "-m", "autopilot", *links, "--storage", tmp] + cpu, "uqh-autopilot")
                 procs.start(simulator_command(f"udpout:127.0.0.1:{p_sim}", scenario_path, speed, seed,
                                               truth_log=Path(tmp) / "truth.csv", log_hz=TRUTH_HZ, extra=cpu),
                             "uqh-sitl", capture=True)

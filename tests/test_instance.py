@@ -134,3 +134,32 @@ def test_a_sysid_set_in_the_parameter_file_or_by_flag_wins_over_the_instance(tmp
         finally:
             _stop(ap)
         assert line.startswith(f"uqh-autopilot: system {want},"), line
+
+
+@pytest.mark.process
+def test_gcs_fly_as_an_instance_flies_on_its_ports_and_leaves_14540_plus_10n_to_a_watcher(tmp_path):
+    os.environ.setdefault("MAVLINK20", "1")
+    from pymavlink import mavutil
+    n = _free_instance()
+    watcher = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_ports(n)[1]}", source_system=254,
+                                         source_component=190)
+    fly = subprocess.Popen([sys.executable, "-m", "groundstation.cli", "fly", "paper-2", "--instance", str(n),
+                            "--out", str(tmp_path / "rep")], cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        hb = recv(watcher, "HEARTBEAT", 60.0, lambda m: m.get_srcComponent() == 1)
+        assert hb is not None and hb.get_srcSystem() == n + 1
+        out, err = fly.communicate(timeout=600)
+    finally:
+        _stop(fly)
+        watcher.close()
+    assert fly.returncode == 0, err[-2000:]
+    assert "goal_reached" in out
+    assert (tmp_path / "rep" / "summary.json").exists()
+
+
+@pytest.mark.process
+def test_gcs_fly_refuses_a_bad_instance_and_one_with_connect():
+    for extra in (["--instance", "300"], ["--instance", "1", "--connect", "udpin:127.0.0.1:1"]):
+        r = _run(["-m", "groundstation.cli", "fly", "paper-2", *extra])
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
