@@ -13,6 +13,7 @@ from autopilot.flight import FlightStack
 from autopilot.guidance.pilot import (PilotConfig, climb_rate_mps, lean_angles, loiter_stopping_distance_m,
                                      poshold_stopping_distance_m)
 from autopilot.mavlink.dialect import mav
+from autopilot.mavlink.wire import MavWire
 from autopilot.radio import Radio, RadioConfig, switch_position, stick_angle, stick_range
 from vehicle import Vehicle
 
@@ -30,7 +31,6 @@ def override(v, sysid=1, src=None, **ch):
     if src is None:
         v.send(msg)
     else:
-        from autopilot.mavlink.wire import MavWire
         v.send(msg, signed_by=MavWire(src, 190))
 
 
@@ -87,17 +87,20 @@ def test_rc_channels_report_18_channels_of_the_transmitter_and_echo_the_override
     assert rc(v)[0][0] == 1500 and rc(v)[0][8] == 1500
 
 
-def test_overrides_count_only_from_our_ground_station_to_us():
+def test_overrides_count_only_when_addressed_to_us():
     v = Vehicle("paper-2")
     v.step(5)
     override(v, sysid=7, c1=1900)                # to another vehicle
-    override(v, src=42, c1=1900)                 # from a sender that is not SYSID_MYGCS (255)
+    override(v, sysid=0, c1=1900)                # a broadcast: sticks are for one vehicle
     v.send(mav.MAVLink_manual_control_message(2, 0, 1000, 0, 0, 0))   # MANUAL_CONTROL to system 2
     v.step(1)
     assert rc(v)[0][:2] == [1500, 1500]
-    override(v, sysid=0, c1=1900)                # broadcast: ours too (as ArduPilot's routing)
+    override(v, src=245, c1=1900)                # to us from any ground station (MAVSDK is 245)
     v.step(1)
-    assert rc(v)[0][0] == 1900
+    assert rc(v)[0][:2] == [1900, 1500]
+    v.send(mav.MAVLink_manual_control_message(1, 1000, 0, 0, 0, 0), signed_by=MavWire(245, 190))
+    v.step(1)
+    assert rc(v)[0][:2] == [1500, 1100]          # (MANUAL_CONTROL sets all four stick channels)
 
 
 def test_manual_control_maps_its_axes_to_the_stick_channels_as_arducopter():

@@ -85,3 +85,52 @@ def test_overrides_echo_stabilize_refuses_throttle_high_and_manual_control_flies
         p2 = _local(c)
         assert math.hypot(p2.vx, p2.vy) < 0.3
         assert _latest(c, "HEARTBEAT").custom_mode == 5
+
+
+def test_mavsdk_manual_control_flies_poshold(tmp_path):
+    """MAVSDK's ManualControl (a scripting client; system 245, not SYSID_MYGCS):
+    start_position_control sets ArduCopter's POSHOLD, half forward for 5 s moves it."""
+    from mavsdk import ComponentType, Configuration, Mavsdk, log_subscribe
+    from mavsdk.plugins.action import Action
+    from mavsdk.plugins.manual_control import ManualControl
+    from mavsdk.plugins.telemetry import Telemetry
+
+    from sitl import free_port
+    log_subscribe(lambda *a: True)
+    port = free_port()
+    with Sitl(tmp_path, scenario="paper-2", speed="1", gcs_ports=[port]):
+        m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        try:
+            m.add_any_connection(f"udpin://127.0.0.1:{port}")
+            system = m.first_autopilot(20.0)
+            assert system is not None, "MAVSDK found no autopilot"
+            action, tel, mc = Action(system), Telemetry(system), ManualControl(system)
+            action.set_takeoff_altitude(8.0)
+            end = time.monotonic() + 15
+            while True:                                   # (the simulator's first fix)
+                try:
+                    action.arm()
+                    break
+                except Exception:
+                    assert time.monotonic() < end, "arming refused for 15 s"
+                    time.sleep(0.5)
+            action.takeoff()
+            end = time.monotonic() + 30
+            while tel.position_velocity_ned().position.down_m > -7.5:
+                assert time.monotonic() < end, "no climb to 8 m"
+                time.sleep(0.2)
+            for _ in range(10):
+                mc.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
+                time.sleep(0.1)
+            mc.start_position_control()
+            p0 = tel.position_velocity_ned().position
+            end = time.monotonic() + 5.0
+            while time.monotonic() < end:
+                mc.set_manual_control_input(0.5, 0.0, 0.5, 0.0)   # x half forward, z centred
+                time.sleep(0.1)
+            p1 = tel.position_velocity_ned().position
+            assert tel.flight_mode().name == "POSCTL"          # MAVSDK's name of POSHOLD
+            assert math.hypot(p1.north_m - p0.north_m, p1.east_m - p0.east_m) > 8.0
+            assert abs(p1.down_m - p0.down_m) < 0.5
+        finally:
+            m.destroy()

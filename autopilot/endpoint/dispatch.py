@@ -122,17 +122,18 @@ def _set_gps_global_origin(vs, m, link, peer, now):
 
 
 def _rc_override(vs, m, link, peer, now):
-    """RC_CHANNELS_OVERRIDE (the server already checked target_system, 0 or ours): only
-    from SYSID_MYGCS, as ArduPilot (GCS_MAVLINK::handle_rc_channels_override)."""
-    if m.get_srcSystem() == vs.p["SYSID_MYGCS"]:
+    """RC_CHANNELS_OVERRIDE to our system id (not a broadcast: sticks are for one
+    vehicle), from any ground station: ArduPilot takes only SYSID_MYGCS's, which would
+    ignore MAVSDK (system 245) unless SYSID_MYGCS were changed."""
+    if m.target_system == vs.sysid:
         vs.flight.rc_override([getattr(m, f"chan{i}_raw", 0) for i in range(1, 19)])
     return []
 
 
 def _manual_control(vs, m, link, peer, now):
-    """MANUAL_CONTROL (QGC's joystick): to our system id exactly and from SYSID_MYGCS, as
-    ArduPilot; the axes override the stick channels (buttons are not used)."""
-    if int(m.target) == vs.sysid and m.get_srcSystem() == vs.p["SYSID_MYGCS"]:
+    """MANUAL_CONTROL (QGC's joystick, MAVSDK's ManualControl) to our system id: the axes
+    override the stick channels (buttons are not used)."""
+    if int(m.target) == vs.sysid:
         vs.flight.manual_control(int(m.x), int(m.y), int(m.z), int(m.r))
     return []
 
