@@ -84,6 +84,7 @@ class Radio:
     def configure(self, cfg: RadioConfig) -> None:
         self.cfg = cfg
         self._dirty = True
+        self._next_expiry()              # (a new RC_OVERRIDE_TIME applies to the overrides held)
 
     # -- the transmitter ------------------------------------------------------------------
     def _radio(self) -> list:

@@ -346,3 +346,15 @@ def test_without_a_pilot_loiter_holds_as_before():
     z0 = v.pos[2]
     v.step(1000)
     assert type(v.flight.status().nav.target).__name__ == "HoldAt" and abs(v.pos[2] - z0) < 0.2
+
+
+def test_rcmap_moves_the_sticks_and_the_transmitter_s_low_throttle_with_it():
+    r = Radio(RadioConfig(rcmap=(1, 3, 2, 4)))       # a mode 1 transmitter: throttle on 2, pitch on 3
+    assert r.effective()[:4] == (1500, 1100, 1500, 1500)
+    r.override([0, 1500, 1300, 0] + [0] * 14, 1.0)
+    p, _ = r.update(1.0)
+    assert p.pitch == pytest.approx(0.5) and p.throttle == pytest.approx(0.5) and p.live
+    # a shorter RC_OVERRIDE_TIME set meanwhile applies to the overrides held
+    r.configure(RadioConfig(rcmap=(1, 3, 2, 4), override_time_s=0.5))
+    p, _ = r.update(1.6)
+    assert p is not None and not p.live and p.throttle == 0.0
