@@ -194,8 +194,9 @@ def test_poshold_moves_with_the_stick_and_brakes_at_once_when_centred():
     assert speed(v) < 0.1 and d < d_model + 1.0, (d, d_model)
 
 
-def test_the_safety_layer_stops_a_loiter_pilot_before_avoid_margin():
-    v = airborne("LOITER")
+@pytest.mark.parametrize("mode", ["LOITER", "POSHOLD"])
+def test_the_safety_layer_stops_a_pilot_before_avoid_margin(mode):
+    v = airborne(mode)
     x, y, _ = v.pos
     psi = float(v.plant.s[8])
     # a wall 30 m ahead, across the heading
