@@ -278,7 +278,8 @@ class FlightStack:
             loit_angle_rad=min(loit, angle_max), brk_accel_mps2=p["LOIT_BRK_ACCEL"] / 100.0,
             brk_jerk_mps3=p["LOIT_BRK_JERK"] / 100.0, brk_delay_s=p["LOIT_BRK_DELAY"],
             brake_gain=0.5 * p["VEL_KP"], pos_kp=p["POS_KP"],
-            phld_rate_radps=math.radians(p["PHLD_BRAKE_RATE"]), phld_angle_rad=math.radians(p["PHLD_BRAKE_ANGLE"] / 100.0))
+            phld_rate_radps=math.radians(p["PHLD_BRAKE_RATE"]),
+            phld_angle_rad=math.radians(p["PHLD_BRAKE_ANGLE"] / 100.0))
 
     def _radio_cfg(self) -> RadioConfig:
         """RCn_*, RCMAP_*, RC_OVERRIDE_TIME and the mode switch (FLTMODE_CH, FLTMODE1..6
@@ -340,7 +341,8 @@ class FlightStack:
             nav.set_mode(switched)
         target = nav.step(m, self.guidance.status)
         sp = self.guidance.step(target, m, dt, nav.speed_mps, nav.yaw)
-        if sp.motors == MOTORS_RUN and sp.horizontal != ATTITUDE:   # (a pilot's lean angles: no velocity to limit)
+        # (a pilot's lean angles, STABILIZE and ALT_HOLD: no velocity demand to limit)
+        if sp.motors == MOTORS_RUN and sp.horizontal != ATTITUDE:
             sp = self._safety_limit(sp, m)
         self.pwm = self.control.step(sp, m, dt)
         self.dr.set_thrust(self.pwm)

@@ -51,8 +51,8 @@ def build_parser():
     ap.add_argument("--sim", help="simulator link (default udpin:127.0.0.1:4560, + 10 N with --instance N)")
     ap.add_argument("--gcs", action="append", metavar="URL",
                     help="ground-station link, repeatable: udpin:, udp: (listen), udpout:, tcpin: (server, several "
-                    "clients), tcp: (connect) HOST:PORT (default udpout:127.0.0.1:14550 and udpout:127.0.0.1:14540, + 10 N "
-                    "with --instance N)")
+                    "clients), tcp: (connect) HOST:PORT (default udpout:127.0.0.1:14550 and udpout:127.0.0.1:14540, "
+                    "+ 10 N with --instance N)")
     ap.add_argument("--params", help="parameter YAML (NAME: value)")
     ap.add_argument("--storage", metavar="DIR",
                     help="folder for the persisted parameters, mission, fence, rally points and signing key "

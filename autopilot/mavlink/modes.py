@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from ..common.modes import Mode
 
-CUSTOM_MODE = {Mode.STABILIZE: 0, Mode.ALT_HOLD: 2, Mode.AUTO: 3, Mode.GUIDED: 4, Mode.LOITER: 5, Mode.RTL: 6, Mode.LAND: 9,
+CUSTOM_MODE = {Mode.STABILIZE: 0, Mode.ALT_HOLD: 2, Mode.AUTO: 3, Mode.GUIDED: 4, Mode.LOITER: 5, Mode.RTL: 6,
+               Mode.LAND: 9,
                Mode.POSHOLD: 16, Mode.BRAKE: 17}
 MODE_OF = {v: k for k, v in CUSTOM_MODE.items()}
 MODE_NAMES = {v: k.value for k, v in CUSTOM_MODE.items()}      # number -> "AUTO"

@@ -231,7 +231,8 @@ class Failsafes:
             if not self.radio_active:
                 return None
             self.radio_active = False
-            return FailsafeAction(FailsafeKind.RADIO, ACT_NONE, events=(FailsafeCleared("radio", "Radio Failsafe Cleared"),))
+            return FailsafeAction(FailsafeKind.RADIO, ACT_NONE,
+                                  events=(FailsafeCleared("radio", "Radio Failsafe Cleared"),))
         c = self.cfg
         if c.thr_enable == 0 or not armed or MODES[mode].is_autopilot:
             return None

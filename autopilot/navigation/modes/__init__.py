@@ -31,5 +31,6 @@ MODES: dict[Mode, FlightMode] = {
     Mode.BRAKE: BrakeMode(),
 }
 
-__all__ = ["MODES", "AltHoldMode", "PosHoldMode", "AutoMode", "AutoStage", "BrakeMode", "FlightMode", "GuidedMode", "GuidedSubMode", "LandMode",
+__all__ = ["MODES", "AltHoldMode", "PosHoldMode",
+           "AutoMode", "AutoStage", "BrakeMode", "FlightMode", "GuidedMode", "GuidedSubMode", "LandMode",
            "LoiterMode", "NoSubState", "RtlMode", "RtlStage", "StabilizeMode"]
