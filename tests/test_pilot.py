@@ -172,13 +172,13 @@ def test_loiter_half_forward_stick_for_5_s_moves_it_forward_and_centred_it_brake
 
 
 def test_loiter_full_stick_reaches_loit_speed_and_no_more():
-    v = airborne("LOITER", LOIT_SPEED=800.0)
+    v = airborne("LOITER")                        # LOIT_SPEED 1250 cm/s
     top = 0.0
-    for _ in range(16):
+    for _ in range(20):
         fly_with(v, 1, c2=1100, c3=1500)          # full forward
         top = max(top, speed(v))
-    assert speed(v) == pytest.approx(8.0, rel=0.04)
-    assert top < 8.0 * 1.05
+    assert speed(v) == pytest.approx(12.5, rel=0.02)
+    assert top < 12.5 * 1.02
 
 
 def test_poshold_moves_with_the_stick_and_brakes_at_once_when_centred():
