@@ -121,6 +121,23 @@ def _set_gps_global_origin(vs, m, link, peer, now):
     return []
 
 
+def _rc_override(vs, m, link, peer, now):
+    """RC_CHANNELS_OVERRIDE to our system id (not a broadcast: sticks are for one
+    vehicle), from any ground station: ArduPilot takes only SYSID_MYGCS's, which would
+    ignore MAVSDK (system 245) unless SYSID_MYGCS were changed."""
+    if m.target_system == vs.sysid:
+        vs.flight.rc_override([getattr(m, f"chan{i}_raw", 0) for i in range(1, 19)])
+    return []
+
+
+def _manual_control(vs, m, link, peer, now):
+    """MANUAL_CONTROL (QGC's joystick, MAVSDK's ManualControl) to our system id: the axes
+    override the stick channels (buttons are not used)."""
+    if int(m.target) == vs.sysid:
+        vs.flight.manual_control(int(m.x), int(m.y), int(m.z), int(m.r))
+    return []
+
+
 MESSAGE_HANDLERS = {
     "HEARTBEAT": _heartbeat,
     "COMMAND_LONG": _command,
@@ -136,6 +153,8 @@ MESSAGE_HANDLERS = {
     "TIMESYNC": _timesync,
     "REQUEST_DATA_STREAM": _request_data_stream,
     "SET_GPS_GLOBAL_ORIGIN": _set_gps_global_origin,
+    "RC_CHANNELS_OVERRIDE": _rc_override,
+    "MANUAL_CONTROL": _manual_control,
 }
 # the protocols that take every message type of their prefix (MISSION_COUNT, _REQUEST_INT, ...)
 PREFIX_HANDLERS = (("MISSION_", _mission), ("PARAM_", _param))
