@@ -165,6 +165,61 @@ def test_off_and_far_away_it_changes_nothing():
     assert sl.limit(0.0, -3.0, 0.0, 0.0, 0.0, 20.0, 0.0) == (20.0, 0.0)
 
 
+@pytest.mark.parametrize("behave", [Behaviour.SLIDE, Behaviour.STOP])
+def test_the_prefilters_change_nothing(behave):
+    """The exact far-away tests (bounding boxes, the outline distance bound kept along the
+    way, an edge's line, a stopping path beyond an edge's end) skip only what the full
+    test skips: the same demands, flags, clearances and events, bit for bit, as the layer
+    without them, along random walks past and into polygons (a concave one) and circles."""
+    import random
+    rng = random.Random(11)
+    ell = Polygon(((0.0, 0.0), (30.0, 0.0), (30.0, -10.0), (-10.0, -10.0), (-10.0, 30.0), (0.0, 30.0)))
+    tilted = Polygon(((60.0, 10.0), (75.0, 18.0), (68.0, 32.0), (53.0, 24.0)))
+    shapes = [ell, tilted, Circle((40.0, 60.0), 6.0), WALL]
+    fast, full = layer(behave, obstacles=shapes), layer(behave, obstacles=shapes)
+    full.prefilter = False
+    x, y, vx, vy = -60.0, -40.0, 0.0, 0.0
+    acting = 0
+    for k in range(20000):
+        if k % 2000 == 0:                      # now and then a jump (a new walk)
+            x, y = rng.uniform(-80.0, 120.0), rng.uniform(-60.0, 100.0)
+        vx += rng.gauss(0.0, 0.6)
+        vy += rng.gauss(0.0, 0.6)
+        vx, vy = max(-18.0, min(18.0, vx)), max(-18.0, min(18.0, vy))
+        x += vx * 0.004 * 10                   # 40 ms a step: the walk covers the area
+        y += vy * 0.004 * 10
+        vd = (vx + rng.gauss(0.0, 2.0), vy + rng.gauss(0.0, 2.0))
+        att = (rng.gauss(0.0, 0.2), rng.gauss(0.0, 0.2), rng.uniform(-3.0, 3.0))
+        a = fast.limit(k * 0.04, x, y, vx, vy, *vd, *att)
+        b = full.limit(k * 0.04, x, y, vx, vy, *vd, *att)
+        assert a == b and fast.acting == full.acting and fast.clearance_m == full.clearance_m, (k, x, y)
+        acting += full.acting
+    assert fast.events == full.events and len(full.events) >= 5
+    assert 200 < acting < 19000            # limited on some steps, free on most
+
+
+def test_a_stopping_path_beyond_an_edge_s_end_is_farther_than_the_reach():
+    """The gate's cheap case (_beyond_edge_end) claims only what the exact distance
+    (_seg_seg_dist) confirms, and it claims it for most such paths."""
+    import random
+    from autopilot.avoidance.safety import _beyond_edge_end, _seg_seg_dist
+    rng = random.Random(5)
+    claimed = far_beyond = 0
+    for _ in range(20000):
+        ax, ay, bx, by = (rng.uniform(-20.0, 20.0) for _ in range(4))
+        px, py, qx, qy = (rng.uniform(-40.0, 40.0) for _ in range(4))
+        reach = rng.uniform(0.5, 5.0)
+        wx, wy = bx - ax, by - ay
+        L = math.hypot(wx, wy)
+        d = _seg_seg_dist(px, py, qx, qy, ax, ay, bx, by)
+        if _beyond_edge_end(px, py, qx, qy, ax, ay, wx, wy, L, reach):
+            claimed += 1
+            assert d > reach
+        sp, sq = ((px - ax) * wx + (py - ay) * wy) / L, ((qx - ax) * wx + (qy - ay) * wy) / L
+        far_beyond += (sp < -reach - 1e-3 and sq < -reach - 1e-3) or (sp > L + reach + 1e-3 and sq > L + reach + 1e-3)
+    assert claimed >= far_beyond > 1000
+
+
 def test_one_statustext_per_interval():
     sl = layer()
     for k in range(3000):                           # 12 s, the layer acting all along

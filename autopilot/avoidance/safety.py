@@ -19,7 +19,13 @@ already that close: a vehicle flying past a corner is not slowed for it (the clo
 point rule alone would slow every flight that passes an obstacle at the planner's
 5 m; ArduCopter's does).
 
-Plain floats (250 Hz); a bounding-box prefilter keeps distant obstacles free.
+Plain floats (250 Hz). Prefilters keep the steps that cannot be limited cheap, each an
+exact far-away test (a lower bound of a distance against the threshold the full test
+uses, with FAR_EPS_M to spare for rounding, so they skip only what the full test skips:
+tests/test_safety.py checks the layer against itself without them): the bounding
+boxes; a lower bound of the distance to every outline, kept from the last point where
+it was worked out (moving d metres lowers it by d at most); an edge's line farther than
+the reach; a stopping path wholly beyond an edge's end.
 Sans-IO: obstacles in, velocities in, a velocity and events out.
 """
 from __future__ import annotations
@@ -34,6 +40,8 @@ from ..common.geometry import Circle, point_in_polygon
 
 
 STOP_MIN_COS = 0.25     # STOP plans with at least this share of its braking towards a boundary
+FAR_EPS_M = 1e-6        # the prefilters' allowance for rounding (m): far more than the errors
+CLEAR_REFRESH_M = 1.0   # the distance bound is worked out afresh after this much travel (m)
 
 
 class Behaviour(enum.IntEnum):
@@ -92,10 +100,41 @@ def _seg_seg_dist(px, py, qx, qy, ax, ay, bx, by) -> float:
                          _seg_point_d2(ax, ay, px, py, ux, uy, Lu), _seg_point_d2(bx, by, px, py, ux, uy, Lu)))
 
 
+def _beyond_edge_end(px, py, qx, qy, ax, ay, wx, wy, L, reach) -> bool:
+    """Whether the segment p-q lies wholly beyond one end of the edge a + t w (|w| = L),
+    along the edge, by more than reach (+ FAR_EPS_M): then it is farther than reach from
+    the edge (the gate's cheap case; _seg_seg_dist is the exact one)."""
+    lim = (reach + FAR_EPS_M) * L            # along-edge coordinates scaled by L
+    sp = (px - ax) * wx + (py - ay) * wy
+    sq = (qx - ax) * wx + (qy - ay) * wy
+    if sp < -lim and sq < -lim:
+        return True
+    lim += L * L
+    return sp > lim and sq > lim
+
+
+def _outline_distance(shapes, x, y) -> float:
+    """The distance from (x, y) to the nearest outline (a circle's: from its centre less
+    the radius, negative inside; a polygon's: to its nearest edge)."""
+    best = math.inf
+    for sh in shapes:
+        c = sh.circle
+        if c is not None:
+            d = math.hypot(x - c[0], y - c[1]) - c[2]
+            if d < best:
+                best = d
+            continue
+        for e0x, e0y, _, _, _, _, _, wx, wy, L2, _ in sh.edges:
+            d = math.sqrt(_seg_point_d2(x, y, e0x, e0y, wx, wy, L2))
+            if d < best:
+                best = d
+    return best
+
+
 class _Shape:
-    """An obstacle, prepared: its edges (polygon: ends, outward unit normal and the
-    normal's offset) or centre and radius (circle), and its bounding box for the
-    prefilter."""
+    """An obstacle, prepared: its edges (polygon: ends, outward unit normal, the
+    normal's offset, the edge vector w, |w|^2 and |w|) or centre and radius (circle),
+    and its bounding box for the prefilter."""
     __slots__ = ("edges", "verts", "circle", "bbox")
 
     def __init__(self, shape):
@@ -119,7 +158,8 @@ class _Shape:
                 if L == 0.0:
                     continue
                 nx, ny = turn * (by - ay) / L, -turn * (bx - ax) / L
-                edges.append((ax, ay, bx, by, nx, ny, nx * ax + ny * ay))
+                wx, wy = bx - ax, by - ay
+                edges.append((ax, ay, bx, by, nx, ny, nx * ax + ny * ay, wx, wy, wx * wx + wy * wy, L))
             self.edges = tuple(edges)
             xs, ys = [p[0] for p in v], [p[1] for p in v]
             self.bbox = (min(xs), min(ys), max(xs), max(ys))
@@ -132,6 +172,7 @@ class SafetyLayer:
         self._bbox = (math.inf, math.inf, -math.inf, -math.inf)   # of all the shapes
         self._att = (0.0, 0.0, 0.0)
         self._acc = None
+        self.prefilter = True        # the exact far-away tests (False: the full test every step)
         self.set_obstacles(obstacles)
         self.acting = False          # the last step changed the demand
         self.acted_t = -math.inf     # when it last did (telemetry holds the flag a while)
@@ -146,6 +187,8 @@ class SafetyLayer:
         """The obstacles known (Polygon / Circle, ENU, true outlines), replacing all."""
         self._shapes = []
         self._bbox = (math.inf, math.inf, -math.inf, -math.inf)
+        self._clear_x = self._clear_y = 0.0
+        self._clear_m = -math.inf
         for s in shapes:
             self.add_obstacle(s)
 
@@ -153,6 +196,8 @@ class SafetyLayer:
         """One more obstacle (e.g. sensed), at run time."""
         sh = _Shape(shape)
         self._shapes.append(sh)
+        self._clear_x = self._clear_y = 0.0   # the outline distance bound: none yet
+        self._clear_m = -math.inf
         b, c = self._bbox, sh.bbox
         self._bbox = (min(b[0], c[0]), min(b[1], c[1]), max(b[2], c[2]), max(b[3], c[3]))
 
@@ -177,17 +222,21 @@ class SafetyLayer:
         # the stopping paths along the demand and along the measured velocity
         Dd = stopping_distance(vd, a, tr)
         Dm = stopping_distance(vm, a, tr)
-        pdx, pdy = (x + vdx / vd * Dd, y + vdy / vd * Dd) if vd > 1e-9 else (x, y)
-        pmx, pmy = (x + vx / vm * Dm, y + vy / vm * Dm) if vm > 1e-9 else (x, y)
         reach = m + cfg.gate_m
         R = reach + (Dd if Dd > Dm else Dm)        # nothing farther can constrain
         x0, y0, x1, y1 = self._bbox
         if x < x0 - R or x > x1 + R or y < y0 - R or y > y1 + R:
             return vdx, vdy                        # far from everything: one test
+        if self.prefilter and not self._near(x, y, R):
+            return vdx, vdy                        # every outline farther than R
+        pdx, pdy = (x + vdx / vd * Dd, y + vdy / vd * Dd) if vd > 1e-9 else (x, y)
+        pmx, pmy = (x + vx / vm * Dm, y + vy / vm * Dm) if vm > 1e-9 else (x, y)
         self._att = (phi, theta, psi)
         self._acc = None
         ox, oy = vdx, vdy
         slide = cfg.behave == Behaviour.SLIDE
+        pre = self.prefilter
+        R_far = R + FAR_EPS_M
         # sliding off one edge can push into another (a concave corner): a second pass
         for _pass in (0, 1) if slide else (0,):
             for sh in self._shapes:
@@ -215,12 +264,12 @@ class SafetyLayer:
                 # nearest way; outside, an edge facing away is never touched first (its
                 # ends belong to edges facing the vehicle)
                 inside = (ddx == 0.0 and ddy == 0.0) and point_in_polygon(x, y, sh.verts)
-                for e0x, e0y, e1x, e1y, enx, eny, ec in sh.edges:
+                for e0x, e0y, e1x, e1y, enx, eny, ec, wx, wy, L2, L in sh.edges:
                     h = enx * x + eny * y - ec           # height over the edge's line
                     if h < 0.0 and not inside:
                         continue
-                    wx, wy = e1x - e0x, e1y - e0y
-                    L2 = wx * wx + wy * wy
+                    if pre and h > R_far:
+                        continue                         # the edge is farther than its line
                     tt = ((x - e0x) * wx + (y - e0y) * wy) / L2
                     tt = 0.0 if tt < 0.0 else (1.0 if tt > 1.0 else tt)
                     qx, qy = e0x + tt * wx, e0y + tt * wy
@@ -233,8 +282,10 @@ class SafetyLayer:
                         # edge's line (cheap: both ends are), or from the edge itself
                         far = h > reach
                         if (far and enx * pdx + eny * pdy - ec > reach or
+                                pre and _beyond_edge_end(x, y, pdx, pdy, e0x, e0y, wx, wy, L, reach) or
                                 _seg_seg_dist(x, y, pdx, pdy, e0x, e0y, e1x, e1y) > reach) and \
                                 (far and enx * pmx + eny * pmy - ec > reach or
+                                 pre and _beyond_edge_end(x, y, pmx, pmy, e0x, e0y, wx, wy, L, reach) or
                                  _seg_seg_dist(x, y, pmx, pmy, e0x, e0y, e1x, e1y) > reach):
                             continue
                     if d < 1e-9:
@@ -254,6 +305,20 @@ class SafetyLayer:
             self.events.append(SafetyLimited(slide, math.hypot(ox, oy), math.hypot(vdx, vdy),
                                              self.clearance_m - m))
         return vdx, vdy
+
+    def _near(self, x: float, y: float, R: float) -> bool:
+        """Whether an outline may lie within R of (x, y): False only when a lower bound of
+        the distance to all of them exceeds R (+ FAR_EPS_M). The bound is the distance
+        from the point where it was last worked out, less the travel since; worked out
+        afresh when it no longer clears R and the vehicle has moved CLEAR_REFRESH_M."""
+        moved = math.hypot(x - self._clear_x, y - self._clear_y)
+        if self._clear_m - moved > R + FAR_EPS_M:
+            return False
+        if moved < CLEAR_REFRESH_M:
+            return True
+        self._clear_x, self._clear_y = x, y
+        self._clear_m = _outline_distance(self._shapes, x, y) - FAR_EPS_M
+        return not self._clear_m > R + FAR_EPS_M
 
     def _constrain(self, d, nx, ny, vx, vy, vdx, vdy, slide):
         """One boundary at distance d, outward normal n: the demand's speed towards it
