@@ -23,9 +23,10 @@ Plain floats (250 Hz). Prefilters keep the steps that cannot be limited cheap, e
 exact far-away test (a lower bound of a distance against the threshold the full test
 uses, with FAR_EPS_M to spare for rounding, so they skip only what the full test skips:
 tests/test_safety.py checks the layer against itself without them): the bounding
-boxes; a lower bound of the distance to every outline, kept from the last point where
-it was worked out (moving d metres lowers it by d at most); an edge's line farther than
-the reach; a stopping path wholly beyond an edge's end.
+boxes; the clear window (both stopping paths farther than the reach from every
+outline: no edge can pass the gate; worked out at one step, it holds while the paths'
+ends stay within the slack of where they were, as a segment moves no more than its
+ends); an edge's line farther than the reach; a stopping path wholly beyond an edge's end.
 Sans-IO: obstacles in, velocities in, a velocity and events out.
 """
 from __future__ import annotations
@@ -41,7 +42,8 @@ from ..common.geometry import Circle, point_in_polygon
 
 STOP_MIN_COS = 0.25     # STOP plans with at least this share of its braking towards a boundary
 FAR_EPS_M = 1e-6        # the prefilters' allowance for rounding (m): far more than the errors
-CLEAR_REFRESH_M = 1.0   # the distance bound is worked out afresh after this much travel (m)
+WINDOW_MIN_M = 0.05     # a clear window with less slack than this is not kept (m) ...
+WINDOW_RETRY_STEPS = 8  # ... and not sought again for this many steps (the full test meanwhile)
 
 
 class Behaviour(enum.IntEnum):
@@ -113,19 +115,27 @@ def _beyond_edge_end(px, py, qx, qy, ax, ay, wx, wy, L, reach) -> bool:
     return sp > lim and sq > lim
 
 
-def _outline_distance(shapes, x, y) -> float:
-    """The distance from (x, y) to the nearest outline (a circle's: from its centre less
-    the radius, negative inside; a polygon's: to its nearest edge)."""
+def _paths_clearance(shapes, x, y, pdx, pdy, pmx, pmy, D) -> float:
+    """The distance from the two stopping paths (the segments p-pd and p-pm, of length
+    D at most) to the nearest outline (a circle's disc; a polygon's edges). A shape whose
+    bounding box is farther from p than the nearest so far plus D cannot be nearer: skipped."""
     best = math.inf
     for sh in shapes:
+        x0, y0, x1, y1 = sh.bbox
+        ddx = x0 - x if x < x0 else (x - x1 if x > x1 else 0.0)
+        ddy = y0 - y if y < y0 else (y - y1 if y > y1 else 0.0)
+        if math.hypot(ddx, ddy) - D >= best:
+            continue
         c = sh.circle
         if c is not None:
-            d = math.hypot(x - c[0], y - c[1]) - c[2]
+            cx, cy, r = c
+            d = math.sqrt(min(_seg_point_d2(cx, cy, x, y, pdx - x, pdy - y, (pdx - x) ** 2 + (pdy - y) ** 2),
+                              _seg_point_d2(cx, cy, x, y, pmx - x, pmy - y, (pmx - x) ** 2 + (pmy - y) ** 2))) - r
             if d < best:
                 best = d
             continue
-        for e0x, e0y, _, _, _, _, _, wx, wy, L2, _ in sh.edges:
-            d = math.sqrt(_seg_point_d2(x, y, e0x, e0y, wx, wy, L2))
+        for e0x, e0y, e1x, e1y, *_ in sh.edges:
+            d = min(_seg_seg_dist(x, y, pdx, pdy, e0x, e0y, e1x, e1y), _seg_seg_dist(x, y, pmx, pmy, e0x, e0y, e1x, e1y))
             if d < best:
                 best = d
     return best
@@ -187,8 +197,8 @@ class SafetyLayer:
         """The obstacles known (Polygon / Circle, ENU, true outlines), replacing all."""
         self._shapes = []
         self._bbox = (math.inf, math.inf, -math.inf, -math.inf)
-        self._clear_x = self._clear_y = 0.0
-        self._clear_m = -math.inf
+        self._window = None
+        self._retry = 0
         for s in shapes:
             self.add_obstacle(s)
 
@@ -196,8 +206,8 @@ class SafetyLayer:
         """One more obstacle (e.g. sensed), at run time."""
         sh = _Shape(shape)
         self._shapes.append(sh)
-        self._clear_x = self._clear_y = 0.0   # the outline distance bound: none yet
-        self._clear_m = -math.inf
+        self._window = None   # the clear window: (x, y, pdx, pdy, pmx, pmy, slack^2), or None
+        self._retry = 0       # steps until a window is sought again
         b, c = self._bbox, sh.bbox
         self._bbox = (min(b[0], c[0]), min(b[1], c[1]), max(b[2], c[2]), max(b[3], c[3]))
 
@@ -220,17 +230,19 @@ class SafetyLayer:
         vd = math.hypot(vdx, vdy)
         vm = math.hypot(vx, vy)
         # the stopping paths along the demand and along the measured velocity
-        Dd = stopping_distance(vd, a, tr)
-        Dm = stopping_distance(vm, a, tr)
+        # (stopping_distance's expression written out: two calls less at 250 Hz)
+        a2 = 2.0 * a
+        Dd = vd * tr + vd * vd / a2
+        Dm = vm * tr + vm * vm / a2
         reach = m + cfg.gate_m
         R = reach + (Dd if Dd > Dm else Dm)        # nothing farther can constrain
         x0, y0, x1, y1 = self._bbox
         if x < x0 - R or x > x1 + R or y < y0 - R or y > y1 + R:
             return vdx, vdy                        # far from everything: one test
-        if self.prefilter and not self._near(x, y, R):
-            return vdx, vdy                        # every outline farther than R
         pdx, pdy = (x + vdx / vd * Dd, y + vdy / vd * Dd) if vd > 1e-9 else (x, y)
         pmx, pmy = (x + vx / vm * Dm, y + vy / vm * Dm) if vm > 1e-9 else (x, y)
+        if self.prefilter and self._clear(x, y, pdx, pdy, pmx, pmy, reach, R - reach):
+            return vdx, vdy                        # both stopping paths clear of everything
         self._att = (phi, theta, psi)
         self._acc = None
         ox, oy = vdx, vdy
@@ -306,19 +318,30 @@ class SafetyLayer:
                                              self.clearance_m - m))
         return vdx, vdy
 
-    def _near(self, x: float, y: float, R: float) -> bool:
-        """Whether an outline may lie within R of (x, y): False only when a lower bound of
-        the distance to all of them exceeds R (+ FAR_EPS_M). The bound is the distance
-        from the point where it was last worked out, less the travel since; worked out
-        afresh when it no longer clears R and the vehicle has moved CLEAR_REFRESH_M."""
-        moved = math.hypot(x - self._clear_x, y - self._clear_y)
-        if self._clear_m - moved > R + FAR_EPS_M:
+    def _clear(self, x, y, pdx, pdy, pmx, pmy, reach, D) -> bool:
+        """Whether both stopping paths are farther than reach (+ FAR_EPS_M) from every
+        outline: then every edge fails the gate (or is farther than R), and nothing is
+        limited. Within the window kept (each end within its slack of where it was)
+        without a distance worked out; else the window is sought afresh, not more
+        often than every WINDOW_RETRY_STEPS while none with WINDOW_MIN_M of slack is found."""
+        w = self._window
+        if w is not None:
+            s2 = w[6]
+            ax, ay = x - w[0], y - w[1]
+            bx, by = pdx - w[2], pdy - w[3]
+            cx, cy = pmx - w[4], pmy - w[5]
+            if ax * ax + ay * ay < s2 and bx * bx + by * by < s2 and cx * cx + cy * cy < s2:
+                return True
+            self._window = None
+        if self._retry > 0:
+            self._retry -= 1
             return False
-        if moved < CLEAR_REFRESH_M:
-            return True
-        self._clear_x, self._clear_y = x, y
-        self._clear_m = _outline_distance(self._shapes, x, y) - FAR_EPS_M
-        return not self._clear_m > R + FAR_EPS_M
+        slack = _paths_clearance(self._shapes, x, y, pdx, pdy, pmx, pmy, D) - reach - FAR_EPS_M
+        if not slack > WINDOW_MIN_M:
+            self._retry = WINDOW_RETRY_STEPS
+            return False
+        self._window = (x, y, pdx, pdy, pmx, pmy, slack * slack)
+        return True
 
     def _constrain(self, d, nx, ny, vx, vy, vdx, vdy, slide):
         """One boundary at distance d, outward normal n: the demand's speed towards it
