@@ -63,24 +63,30 @@ class VelocityLoops:
         e_u = U_ref - (vx * c + vy * s if low else U)
         # the integral is for the drag at a held speed: it integrates only near it, so
         # an acceleration does not wind it up against the braking that follows
+        # (min/max written as conditional expressions, which are theirs exactly, NaN
+        # included: `b if b < a else a` is min(a, b); a_lim as configure() computes it)
         if abs(e_u) < 0.5:
-            self.u_int += self.vel_ki * e_u * dt
-            self.u_int = min(max(self.u_int, -1.0), 1.0)
+            u = self.u_int + self.vel_ki * e_u * dt
+            u = -1.0 if -1.0 > u else u
+            self.u_int = 1.0 if 1.0 < u else u
         a_along = self.vel_kp * e_u + self.u_int + a_ff
-        a_lim = GRAVITY_MPS2 * math.tan(self.tilt_max)
+        a_lim = self.a_lim
         err = wrap_pi(psi_d - chi)
         # near a reversal the sign of the error flips from step to step: keep turning
         # the way the turn started
         if abs(err) > 2.6 and self.turn_sign and err * self.turn_sign < 0:
             err = self.turn_sign * (2.0 * math.pi - abs(err))
         self.turn_sign = (1.0 if err > 0 else -1.0) if abs(err) > 1.0 else 0.0
-        a_left = max(U, 2.0) * self.vel_lat_kp * err
+        a_left = (2.0 if 2.0 > U else U) * self.vel_lat_kp * err
         if low:
             a_left -= self.vel_lat_kp * (vy * c - vx * s)
-        a_left = min(max(a_left, -a_lim), a_lim)
+        a_left = -a_lim if -a_lim > a_left else a_left
+        a_left = a_lim if a_lim < a_left else a_left
         # the turn has priority over speed changes within the tilt limit
-        room = math.sqrt(max(a_lim * a_lim - a_left * a_left, 0.0))
-        a_along = min(max(a_along, -room), room)
+        r2 = a_lim * a_lim - a_left * a_left
+        room = math.sqrt(0.0 if 0.0 > r2 else r2)
+        a_along = -room if -room > a_along else a_along
+        a_along = room if room < a_along else a_along
         ax = a_along * c - a_left * s
         ay = a_along * s + a_left * c
         ch, sh = math.cos(psi), math.sin(psi)
