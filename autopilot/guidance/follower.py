@@ -92,6 +92,8 @@ class LegFollower:
         self.route: LegRoute | None = None
         self.path: Path | None = None
         self.k = 0                         # the path piece being flown
+        self._s_memo = (None, None, None, None, 0.0)   # (x, y, path, k, s) of the last _path_s
+        self._lags_memo = (None,)          # (cfg, ff, p_lag, tau, tau_turn) of _lags
         self.exit = None                   # ((waypoint, next end), the next leg's route, its latches)
         self.track: Leg | None = None      # what the law follows: a piece, or an arc's tangent
         self._tan = Leg((0.0, 0.0), (1.0, 0.0))
@@ -437,10 +439,30 @@ class LegFollower:
         if path is None or self._need_plan or not path.elems:
             return math.inf
         k = self.k
-        e = path.elems[k]
-        s = path.S[k] + min(max(e.along(x, y), 0.0), e.length)
+        mm = self._s_memo
+        s = mm[4] if mm[2] is path and mm[3] == k and mm[0] == x and mm[1] == y else self._path_s(path, k, x, y)
         d = path.wp_S - s
         return d if d > 0.0 else 0.0
+
+    def _path_s(self, path, k: int, x: float, y: float) -> float:
+        """The vehicle's closest point on piece k, as distance along the path (m); kept
+        for remaining_m, which the same step asks right after speed_limit."""
+        e = path.elems[k]
+        a = e.along(x, y)
+        a = 0.0 if 0.0 > a else a           # min(max(a, 0.0), e.length), NaN included
+        s = path.S[k] + (e.length if e.length < a else a)
+        self._s_memo = (x, y, path, k, s)
+        return s
+
+    def _lags(self, cfg):
+        """(ff, p_lag, tau, tau_turn) of speed_limit, from the configuration: worked out
+        once per configuration (they change only with the parameters)."""
+        ff = min(max(cfg.accel_ff, 0.0), 1.0)
+        p_lag = 1.0 / cfg.vel_kp if cfg.vel_kp > 0 else 0.0
+        tau = (1.0 - ff) * p_lag + ff * cfg.ff_lag_s
+        tau_turn = (1.0 - ff) * p_lag + ff * TURN_STOP_LAG_S
+        self._lags_memo = (cfg, ff, p_lag, tau, tau_turn)
+        return self._lags_memo
 
     def speed_limit(self, x: float, y: float, U: float = 0.0) -> float:
         """Speed allowed now (braking at WPNAV_ACCEL to each slower corner arc and stop
@@ -453,16 +475,13 @@ class LegFollower:
         if self.leg is None or path is None or self.mode == NO_PATH or self._need_plan:
             return math.inf
         cfg = self.cfg
-        ff = min(max(cfg.accel_ff, 0.0), 1.0)
-        p_lag = 1.0 / cfg.vel_kp if cfg.vel_kp > 0 else 0.0
         # the stops are braked for late, on the feed-forward; a corner arc still a
         # P loop's lag early: entering an arc above its speed saturates the tilt with
         # the turn, which leaves none for braking (and a zone may be close outside it)
-        tau = (1.0 - ff) * p_lag + ff * cfg.ff_lag_s
+        lm = self._lags_memo
+        _, ff, p_lag, tau, tau_turn = lm if lm[0] is cfg else self._lags(cfg)
         k = self.k
-        e = path.elems[k]
-        s = path.S[k] + min(max(e.along(x, y), 0.0), e.length)
-        tau_turn = (1.0 - ff) * p_lag + ff * TURN_STOP_LAG_S
+        s = self._path_s(path, k, x, y)
         v = path.speed_limit(k, s, U * p_lag, cfg.accel_mps2, U * tau, U * tau_turn)
         tau_b = path.binding_lag(tau, tau_turn, p_lag)
         # an arc's entry is braked for as without the feed-forward (P loop, lead)
@@ -473,13 +492,15 @@ class LegFollower:
             # braking; command a little lower (never below the speed a stop is approached
             # at, so the stop is reached without creeping)
             v = max(v - (1.0 if arc_ramp else 1.0 - ff) * BRAKE_LEAD_MPS, min(v, STOP_SPEED_MPS))
-        v = min(v, path.cap[k])
+        cap = path.cap[k]
+        v = cap if cap < v else v            # min(v, cap), as a conditional expression
         if self._yaw_gate:
             v = min(v, STOP_FLOOR_MPS)
         # and accelerating at WPNAV_ACCEL (the speed loop's P term), as ArduCopter:
         # a harder start, sideways while the nose still turns, overshoots the next corner
         if cfg.vel_kp > 0:
-            v = min(v, U + cfg.accel_mps2 / cfg.vel_kp)
+            up = U + cfg.accel_mps2 / cfg.vel_kp
+            v = up if up < v else v
         g = path.slope
         if ff > 0.0 and not arc_ramp and v >= ramp - 1e-9 and g > 0.0:
             # on the ramp v(d - tau U) the speed falls at dU/dt = -g (U + tau dU/dt)

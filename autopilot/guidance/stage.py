@@ -149,7 +149,8 @@ class Guidance:
                 # cruise (on past a leg's end that does not stop, until the next leg)
                 sp.horizontal = COURSE
                 sp.course_rad = self.psi_d
-                v_lim = f.speed_limit(m.x, m.y, math.hypot(m.vx, m.vy))
+                U = math.hypot(m.vx, m.vy)
+                v_lim = f.speed_limit(m.x, m.y, U)
                 sp.speed_mps = min(speed_mps, v_lim)
                 # the ramp's slope while it is what limits (docs/paper.md §8)
                 sp.accel_fwd_mps2 = f.accel_ff if v_lim <= speed_mps else 0.0
@@ -160,8 +161,7 @@ class Guidance:
                     # a leg that stops is done within its acceptance radius: the height
                     # arrives there
                     d_rem = f.remaining_m(m.x, m.y) - (f.radius if target.stop_at_end else 0.0)
-                    vz_d, u_lim = self._leg_height(z, d_rem if d_rem > 0.0 else 0.0, math.hypot(m.vx, m.vy),
-                                                   sp.speed_mps, dt)
+                    vz_d, u_lim = self._leg_height(z, d_rem if d_rem > 0.0 else 0.0, U, sp.speed_mps, dt)
                     if u_lim < sp.speed_mps:
                         sp.speed_mps = u_lim
                         sp.accel_fwd_mps2 = 0.0
