@@ -172,7 +172,9 @@ class Failsafes:
         if f.enabled or f.breaches:
             out = self._add(out, f.check(m, armed, landed, target, home))
         if armed:
-            out = self._add(out, self.crash.check(m, t_s, self.cfg.crash_check, ctrl, landed, mode))
+            act = self.crash.check(m, t_s, self.cfg.crash_check, ctrl, landed, mode)
+            if act is not None:
+                out += (act,)
         elif self.crash.filtering:
             self.crash.reset()
         return out

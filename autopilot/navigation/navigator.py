@@ -164,7 +164,9 @@ class Navigator:
         self._active.on_active(c, done)
         if self.landed or self._idle_since is not None:   # (otherwise it has nothing to do)
             self._auto_disarm()
-        acts = self._check_failsafes()
+        # (_check_failsafes written out: one call less at 250 Hz)
+        acts = self.failsafes.check(c.t, m, self.armed, self.landed, self._mode, c.target, self.home, self.battery,
+                                    self.ctrl)
         if acts:
             self._response.carry_out(acts)
         if not self.armed:
