@@ -288,7 +288,8 @@ class FlightStack:
 
     # -- the step --------------------------------------------------------------------------
     def step(self, m) -> tuple:
-        dt = 0.004 if self.t is None else max(m.t - self.t, 1e-6)
+        dt = 0.004 if self.t is None else m.t - self.t
+        dt = 1e-6 if 1e-6 > dt else dt   # max(dt, 1e-6), as a conditional expression (NaN included)
         self.t = m.t
         self._status = self._nav_status = None
         if self.p.version != self._pver:
@@ -299,7 +300,8 @@ class FlightStack:
             self.dr.configure(a.mass_kg, a.km_N * a.uc_max)
         m = self.dr.update(m)        # (m itself when valid)
         target = nav.step(m, self.guidance.status)
-        sp = self.guidance.step(target, m, dt, nav.speed_mps, nav.yaw)
+        ctx = nav.ctx                # (nav.speed_mps and nav.yaw are its, through one property less)
+        sp = self.guidance.step(target, m, dt, ctx.speed_mps, ctx.yaw)
         if sp.motors == MOTORS_RUN:
             sp = self._safety_limit(sp, m)
         self.pwm = self.control.step(sp, m, dt)

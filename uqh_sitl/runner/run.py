@@ -76,7 +76,9 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
     kernel = link_kernel()        # the usual step through the link, compiled (None: interpreted)
     pwm = (0.0, 0.0, 0.0, 0.0)
     sv = s.tolist()               # the plant state as Python floats (after each plant step)
-    has_events, plant_step, wind_step, collided = fs.has_events, plant.step, wind.step, world.collided
+    plant_step, wind_step, collided = plant.step, wind.step, world.collided
+    # the stages' event lists (take_events clears them in place): fs.has_events without a call
+    nav_ev, fol_ev, saf_ev = fs.nav.events, fs.follower.events, fs.safety.events
     xs_append, ys_append = xs.append, ys.append
     gx, gy = goal
     takeoff_t = move_t = goal_t = None
@@ -127,7 +129,7 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
             continue
         t = k * dt_us / 1e6
         # events
-        if has_events():
+        if nav_ev or fol_ev or saf_ev:
             for ev in fs.take_events():
                 if isinstance(ev, ItemReached):
                     if ev.index == last_wp:
