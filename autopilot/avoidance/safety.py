@@ -241,8 +241,20 @@ class SafetyLayer:
             return vdx, vdy                        # far from everything: one test
         pdx, pdy = (x + vdx / vd * Dd, y + vdy / vd * Dd) if vd > 1e-9 else (x, y)
         pmx, pmy = (x + vx / vm * Dm, y + vy / vm * Dm) if vm > 1e-9 else (x, y)
-        if self.prefilter and self._clear(x, y, pdx, pdy, pmx, pmy, reach, R - reach):
-            return vdx, vdy                        # both stopping paths clear of everything
+        if self.prefilter:
+            # the clear window (_clear; its test written out here: one call less at 250 Hz)
+            w = self._window
+            if w is not None:
+                s2 = w[6]
+                ex, ey = x - w[0], y - w[1]
+                if ex * ex + ey * ey < s2:
+                    ex, ey = pdx - w[2], pdy - w[3]
+                    if ex * ex + ey * ey < s2:
+                        ex, ey = pmx - w[4], pmy - w[5]
+                        if ex * ex + ey * ey < s2:
+                            return vdx, vdy        # both stopping paths clear of everything
+            if self._clear(x, y, pdx, pdy, pmx, pmy, reach, R - reach):
+                return vdx, vdy
         self._att = (phi, theta, psi)
         self._acc = None
         ox, oy = vdx, vdy

@@ -481,7 +481,12 @@ class LegFollower:
         lm = self._lags_memo
         _, ff, p_lag, tau, tau_turn = lm if lm[0] is cfg else self._lags(cfg)
         k = self.k
-        s = self._path_s(path, k, x, y)
+        # (_path_s written out: one call less at 250 Hz)
+        e = path.elems[k]
+        a = e.along(x, y)
+        a = 0.0 if 0.0 > a else a
+        s = path.S[k] + (e.length if e.length < a else a)
+        self._s_memo = (x, y, path, k, s)
         v = path.speed_limit(k, s, U * p_lag, cfg.accel_mps2, U * tau, U * tau_turn)
         tau_b = path.binding_lag(tau, tau_turn, p_lag)
         # an arc's entry is braked for as without the feed-forward (P loop, lead)
