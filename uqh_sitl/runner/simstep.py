@@ -85,7 +85,10 @@ class SimSensors:
         step(): nothing has been drawn). sv: plant.s as a list of floats, when the
         caller has it."""
         t_us = k * self.dt_us
-        if t_us % BATTERY_PERIOD_US < self.dt_us or not self.position_ok(t_us):
+        if t_us % BATTERY_PERIOD_US < self.dt_us:
+            return None
+        lost = self.lost_from_us       # (position_ok written out: one call less per step)
+        if lost is not None and lost <= t_us < self.lost_to_us:
             return None
         return self.sensors.values(plant.s.tolist() if sv is None else sv)
 
