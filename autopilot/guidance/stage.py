@@ -210,18 +210,24 @@ class Guidance:
         the straight line from where it is, at the rate the horizontal speed U gives on
         it; on a steep one (the horizontal speed u_cmd would arrive first) the height
         climbs or descends at its limit and the horizontal is slowed to the time the
-        height still needs. -> (vz_d, the horizontal speed allowed)."""
+        height still needs. -> (vz_d, the horizontal speed allowed; inf where it is sure
+        to be above u_cmd)."""
         cfg = self.cfg
         dz = z1 - self.z_d
         adz = abs(dz)
         az = cfg.accel_z_mps2
         up = dz > 0.0
-        v_cap = cfg.up_mps if up else cfg.dn_mps
+        v_cap = v_rate = cfg.up_mps if up else cfg.dn_mps
         v_stop = math.sqrt(2.0 * az * adz)
         if v_stop < v_cap:
             v_cap = v_stop
         u_lim = math.inf
-        if adz >= 0.05 and d_rem != math.inf:
+        # the climb time is at most adz / v_lo + v_rate / az (v_lo <= the profile's rate,
+        # the acceleration from vz_along at most a full one): a d_rem beyond u_cmd times
+        # that (with a margin for rounding) allows more than u_cmd, and then u_lim, which
+        # only counts below u_cmd, is not worked out (inf: the same decisions)
+        v_lo = 0.7 * v_stop if 0.7 * v_stop < v_rate else v_rate
+        if adz >= 0.05 and d_rem != math.inf and not (v_lo > 0.0 and d_rem > 1.001 * u_cmd * (adz / v_lo + v_rate / az)):
             vz_along = self.vz_d if up else -self.vz_d
             u_lim = d_rem / self._climb_time_s(adz, up, vz_along if vz_along > 0.0 else 0.0)
             if u_lim < U_3D_MIN_MPS:
