@@ -76,7 +76,7 @@ class Guidance:
         sp = self.sp
         st = self.status
         sp.yaw_rad = self.psi_d
-        if isinstance(target, MotorsOff) or isinstance(target, MotorsIdle):
+        if isinstance(target, (MotorsOff, MotorsIdle)):
             sp.motors = MOTORS_OFF if isinstance(target, MotorsOff) else MOTORS_IDLE
             self._running = False
             self.yaw_d = None

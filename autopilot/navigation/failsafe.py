@@ -361,7 +361,12 @@ class CrashCheck:
             self._fz += k * (m.vz - self._fz)
             self._t = t
         # the error is at most |d phi| + |d theta| (rotations compose): most steps stop here
-        if c is None or abs(c.phi_d - m.phi) + abs(c.theta_d - m.theta) <= _DEV_RAD or not enabled or \
+        # (|x| as a conditional expression: only compared, so the sign of a zero does not count)
+        if c is None:
+            self.since = None
+            return None
+        dph, dth = c.phi_d - m.phi, c.theta_d - m.theta
+        if (dph if dph >= 0.0 else -dph) + (dth if dth >= 0.0 else -dth) <= _DEV_RAD or not enabled or \
                 landed or not MODES[mode].crash_check_enabled or \
                 math.cos(m.phi) * math.cos(m.theta) >= _COS_LEAN or \
                 m.vx * m.vx + m.vy * m.vy + m.vz * m.vz >= CRASH_CHECK_SPEED_MAX_MPS ** 2:
