@@ -135,7 +135,8 @@ def _paths_clearance(shapes, x, y, pdx, pdy, pmx, pmy, D) -> float:
                 best = d
             continue
         for e0x, e0y, e1x, e1y, *_ in sh.edges:
-            d = min(_seg_seg_dist(x, y, pdx, pdy, e0x, e0y, e1x, e1y), _seg_seg_dist(x, y, pmx, pmy, e0x, e0y, e1x, e1y))
+            d = min(_seg_seg_dist(x, y, pdx, pdy, e0x, e0y, e1x, e1y),
+                    _seg_seg_dist(x, y, pmx, pmy, e0x, e0y, e1x, e1y))
             if d < best:
                 best = d
     return best

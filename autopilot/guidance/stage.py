@@ -20,8 +20,8 @@ import math
 from dataclasses import dataclass
 
 from ..common.frames import wrap_pi
-from ..common.messages import (COURSE, DONE, MOTORS_IDLE, MOTORS_OFF, MOTORS_RUN, NO_PATH, VELOCITY, YAW_FIXED,
-                               YAW_RATE, YAW_ROI, FlyLeg, FlyVelocity, GuidanceStatus, HoldAt, LandAt,
+from ..common.messages import (AVOID, COURSE, DONE, MOTORS_IDLE, MOTORS_OFF, MOTORS_RUN, NO_PATH, PATH, VELOCITY,
+                               YAW_FIXED, YAW_RATE, YAW_ROI, FlyLeg, FlyVelocity, GuidanceStatus, HoldAt, LandAt,
                                MotorsIdle, MotorsOff, Setpoint, TakeOff)
 from .follower import LegFollower
 
@@ -124,7 +124,8 @@ class Guidance:
         vz_d = 0.0
         if isinstance(target, FlyLeg):
             f = self.follower
-            if f.active and m.t >= self._next_guid:
+            fm = f.mode                 # (f.active without the property call: 250 Hz)
+            if (fm == PATH or fm == AVOID) and m.t >= self._next_guid:
                 self._next_guid = m.t + 1.0 / cfg.rate_hz - 1e-9
                 self.psi_d = f.update(m, m.t)
                 sp.yaw_rad = self.psi_d
@@ -145,7 +146,8 @@ class Guidance:
                 elif f.mode == NO_PATH:
                     st.no_path = True
                     self.hold = (m.x, m.y, self.z_d if self.z_d > 0.5 else m.z)
-            if f.active or (f.mode == DONE and not target.stop_at_end and not self._alt_wait):
+            fm = f.mode                 # (update may have changed it)
+            if fm == PATH or fm == AVOID or (fm == DONE and not target.stop_at_end and not self._alt_wait):
                 # cruise (on past a leg's end that does not stop, until the next leg)
                 sp.horizontal = COURSE
                 sp.course_rad = self.psi_d
@@ -227,7 +229,8 @@ class Guidance:
         # that (with a margin for rounding) allows more than u_cmd, and then u_lim, which
         # only counts below u_cmd, is not worked out (inf: the same decisions)
         v_lo = 0.7 * v_stop if 0.7 * v_stop < v_rate else v_rate
-        if adz >= 0.05 and d_rem != math.inf and not (v_lo > 0.0 and d_rem > 1.001 * u_cmd * (adz / v_lo + v_rate / az)):
+        far = v_lo > 0.0 and d_rem > 1.001 * u_cmd * (adz / v_lo + v_rate / az)
+        if adz >= 0.05 and d_rem != math.inf and not far:
             vz_along = self.vz_d if up else -self.vz_d
             u_lim = d_rem / self._climb_time_s(adz, up, vz_along if vz_along > 0.0 else 0.0)
             if u_lim < U_3D_MIN_MPS:
