@@ -30,6 +30,7 @@ class DeadReckoning:
         self.est = Measurement(pos_valid=False)
         self.have_fix = False
         self.active = False          # predicting now
+        self._fix = None             # (x, y, z, vx, vy, vz, t) of the last valid measurement
         self.since_t = None          # when the position was lost (s)
         self._uz_cmd = 0.0           # the collective thrust last commanded (N)
         self._uz = 0.0               # ... as the rotors give it (the lag of Eq. 3)
@@ -49,8 +50,8 @@ class DeadReckoning:
             g = ROTOR_BANDWIDTH_RADPS * dt
             self._uz += (1.0 if 1.0 < g else g) * (self._uz_cmd - self._uz)   # min(g, 1.0)
         if m.pos_valid:
-            e.x, e.y, e.z, e.vx, e.vy, e.vz = m.x, m.y, m.z, m.vx, m.vy, m.vz
-            e.t = t
+            # the fix, copied into the estimate only when the position is lost (250 Hz)
+            self._fix = (m.x, m.y, m.z, m.vx, m.vy, m.vz, t)
             if self.active or not self.have_fix:
                 self.have_fix = True
                 self.active = False
@@ -62,6 +63,8 @@ class DeadReckoning:
             if not self.have_fix:       # never had a position: start where the fields say
                 e.x, e.y, e.z, e.vx, e.vy, e.vz = m.x, m.y, m.z, 0.0, 0.0, 0.0
                 e.t = m.t
+            else:                       # from the last fix
+                e.x, e.y, e.z, e.vx, e.vy, e.vz, e.t = self._fix
         dt = m.t - e.t
         e.t = m.t
         if dt > 0.0:

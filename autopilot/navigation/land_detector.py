@@ -43,21 +43,21 @@ class TouchdownDetector:
     TRIGGER_S = 1.0
 
     def __init__(self):
-        self._since = None
+        self.since = None      # when the conditions began to hold (None: not counting)
 
     def reset(self) -> None:
-        self._since = None
+        self.since = None
 
     def update(self, m, z_setpoint_m: float, ground_z_m: float = 0.0) -> bool:
         """-> True once touched down (call every step while flying, not landing)."""
         h = m.z - ground_z_m
         if z_setpoint_m - ground_z_m > self.SETPOINT_M or h > self.CLEAR_M:
-            self._since = None
+            self.since = None
             return False
         if h < self.HEIGHT_M and abs(m.vz) < self.RATE_MPS and m.vx * m.vx + m.vy * m.vy < self.RATE_MPS ** 2:
-            if self._since is None:
-                self._since = m.t
-            elif m.t - self._since >= self.TRIGGER_S:
-                self._since = None
+            if self.since is None:
+                self.since = m.t
+            elif m.t - self.since >= self.TRIGGER_S:
+                self.since = None
                 return True
         return False

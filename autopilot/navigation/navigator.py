@@ -206,10 +206,14 @@ class Navigator:
             if c.velocity_until is not None and m.t > c.velocity_until:
                 c.velocity_until = None
                 c.hold_here()            # GUID_TIMEOUT: no new velocity, stop
-        if isinstance(tgt, _AIR_TARGETS) and m.pos_valid and not self.landed and \
-                self.touchdown.update(m, g.z_target_m):
-            self._touched_down()
-            done = False
+        if isinstance(tgt, _AIR_TARGETS) and m.pos_valid and not self.landed:
+            td = self.touchdown
+            # update's first test (the setpoint or the vehicle well above the ground) where
+            # it has no count to reset: its call saved at 250 Hz
+            if not (td.since is None and (g.z_target_m > td.SETPOINT_M or m.z > td.CLEAR_M)) and \
+                    td.update(m, g.z_target_m):
+                self._touched_down()
+                done = False
         return done
 
     def _landing(self, c: NavContext, m, tgt) -> None:
