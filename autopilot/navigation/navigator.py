@@ -164,9 +164,8 @@ class Navigator:
         self._active.on_active(c, done)
         if self.landed or self._idle_since is not None:   # (otherwise it has nothing to do)
             self._auto_disarm()
-        # (_check_failsafes written out: one call less at 250 Hz)
-        acts = self.failsafes.check(c.t, m, self.armed, self.landed, self._mode, c.target, self.home, self.battery,
-                                    self.ctrl)
+        acts = self.failsafes.check(c.t, m, self.armed, self.landed, self._mode, c.target, self.home,  # (no hop)
+                                    self.battery, self.ctrl)
         if acts:
             self._response.carry_out(acts)
         if not self.armed:
@@ -207,9 +206,7 @@ class Navigator:
                 c.velocity_until = None
                 c.hold_here()            # GUID_TIMEOUT: no new velocity, stop
         if isinstance(tgt, _AIR_TARGETS) and m.pos_valid and not self.landed:
-            td = self.touchdown
-            # update's first test (the setpoint or the vehicle well above the ground) where
-            # it has no count to reset: its call saved at 250 Hz
+            td = self.touchdown      # (update's first test, where it has nothing to reset, without a call)
             if not (td.since is None and (g.z_target_m > td.SETPOINT_M or m.z > td.CLEAR_M)) and \
                     td.update(m, g.z_target_m):
                 self._touched_down()
