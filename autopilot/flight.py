@@ -323,7 +323,8 @@ class FlightStack:
 
     # -- the step --------------------------------------------------------------------------
     def step(self, m) -> tuple:
-        dt = 0.004 if self.t is None else max(m.t - self.t, 1e-6)
+        dt = 0.004 if self.t is None else m.t - self.t
+        dt = 1e-6 if 1e-6 > dt else dt   # max(dt, 1e-6), as a conditional expression (NaN included)
         self.t = m.t
         self._status = self._nav_status = None
         if self.p.version != self._pver:
@@ -340,7 +341,8 @@ class FlightStack:
         if switched is not None:
             nav.set_mode(switched)
         target = nav.step(m, self.guidance.status)
-        sp = self.guidance.step(target, m, dt, nav.speed_mps, nav.yaw)
+        ctx = nav.ctx                # (nav.speed_mps and nav.yaw are its, through one property less)
+        sp = self.guidance.step(target, m, dt, ctx.speed_mps, ctx.yaw)
         # (a pilot's lean angles, STABILIZE and ALT_HOLD: no velocity demand to limit)
         if sp.motors == MOTORS_RUN and sp.horizontal != ATTITUDE:
             sp = self._safety_limit(sp, m)

@@ -19,7 +19,14 @@ already that close: a vehicle flying past a corner is not slowed for it (the clo
 point rule alone would slow every flight that passes an obstacle at the planner's
 5 m; ArduCopter's does).
 
-Plain floats (250 Hz); a bounding-box prefilter keeps distant obstacles free.
+Plain floats (250 Hz). Prefilters keep the steps that cannot be limited cheap, each an
+exact far-away test (a lower bound of a distance against the threshold the full test
+uses, with FAR_EPS_M to spare for rounding, so they skip only what the full test skips:
+tests/test_safety.py checks the layer against itself without them): the bounding
+boxes; the clear window (both stopping paths farther than the reach from every
+outline: no edge can pass the gate; worked out at one step, it holds while the paths'
+ends stay within the slack of where they were, as a segment moves no more than its
+ends); an edge's line farther than the reach; a stopping path wholly beyond an edge's end.
 Sans-IO: obstacles in, velocities in, a velocity and events out.
 """
 from __future__ import annotations
@@ -34,6 +41,9 @@ from ..common.geometry import Circle, point_in_polygon
 
 
 STOP_MIN_COS = 0.25     # STOP plans with at least this share of its braking towards a boundary
+FAR_EPS_M = 1e-6        # the prefilters' allowance for rounding (m): far more than the errors
+WINDOW_MIN_M = 0.05     # a clear window with less slack than this is not kept (m) ...
+WINDOW_RETRY_STEPS = 8  # ... and not sought again for this many steps (the full test meanwhile)
 
 
 class Behaviour(enum.IntEnum):
@@ -92,10 +102,50 @@ def _seg_seg_dist(px, py, qx, qy, ax, ay, bx, by) -> float:
                          _seg_point_d2(ax, ay, px, py, ux, uy, Lu), _seg_point_d2(bx, by, px, py, ux, uy, Lu)))
 
 
+def _beyond_edge_end(px, py, qx, qy, ax, ay, wx, wy, L, reach) -> bool:
+    """Whether the segment p-q lies wholly beyond one end of the edge a + t w (|w| = L),
+    along the edge, by more than reach (+ FAR_EPS_M): then it is farther than reach from
+    the edge (the gate's cheap case; _seg_seg_dist is the exact one)."""
+    lim = (reach + FAR_EPS_M) * L            # along-edge coordinates scaled by L
+    sp = (px - ax) * wx + (py - ay) * wy
+    sq = (qx - ax) * wx + (qy - ay) * wy
+    if sp < -lim and sq < -lim:
+        return True
+    lim += L * L
+    return sp > lim and sq > lim
+
+
+def _paths_clearance(shapes, x, y, pdx, pdy, pmx, pmy, D) -> float:
+    """The distance from the two stopping paths (the segments p-pd and p-pm, of length
+    D at most) to the nearest outline (a circle's disc; a polygon's edges). A shape whose
+    bounding box is farther from p than the nearest so far plus D cannot be nearer: skipped."""
+    best = math.inf
+    for sh in shapes:
+        x0, y0, x1, y1 = sh.bbox
+        ddx = x0 - x if x < x0 else (x - x1 if x > x1 else 0.0)
+        ddy = y0 - y if y < y0 else (y - y1 if y > y1 else 0.0)
+        if math.hypot(ddx, ddy) - D >= best:
+            continue
+        c = sh.circle
+        if c is not None:
+            cx, cy, r = c
+            d = math.sqrt(min(_seg_point_d2(cx, cy, x, y, pdx - x, pdy - y, (pdx - x) ** 2 + (pdy - y) ** 2),
+                              _seg_point_d2(cx, cy, x, y, pmx - x, pmy - y, (pmx - x) ** 2 + (pmy - y) ** 2))) - r
+            if d < best:
+                best = d
+            continue
+        for e0x, e0y, e1x, e1y, *_ in sh.edges:
+            d = min(_seg_seg_dist(x, y, pdx, pdy, e0x, e0y, e1x, e1y),
+                    _seg_seg_dist(x, y, pmx, pmy, e0x, e0y, e1x, e1y))
+            if d < best:
+                best = d
+    return best
+
+
 class _Shape:
-    """An obstacle, prepared: its edges (polygon: ends, outward unit normal and the
-    normal's offset) or centre and radius (circle), and its bounding box for the
-    prefilter."""
+    """An obstacle, prepared: its edges (polygon: ends, outward unit normal, the
+    normal's offset, the edge vector w, |w|^2 and |w|) or centre and radius (circle),
+    and its bounding box for the prefilter."""
     __slots__ = ("edges", "verts", "circle", "bbox")
 
     def __init__(self, shape):
@@ -119,7 +169,8 @@ class _Shape:
                 if L == 0.0:
                     continue
                 nx, ny = turn * (by - ay) / L, -turn * (bx - ax) / L
-                edges.append((ax, ay, bx, by, nx, ny, nx * ax + ny * ay))
+                wx, wy = bx - ax, by - ay
+                edges.append((ax, ay, bx, by, nx, ny, nx * ax + ny * ay, wx, wy, wx * wx + wy * wy, L))
             self.edges = tuple(edges)
             xs, ys = [p[0] for p in v], [p[1] for p in v]
             self.bbox = (min(xs), min(ys), max(xs), max(ys))
@@ -132,6 +183,7 @@ class SafetyLayer:
         self._bbox = (math.inf, math.inf, -math.inf, -math.inf)   # of all the shapes
         self._att = (0.0, 0.0, 0.0)
         self._acc = None
+        self.prefilter = True        # the exact far-away tests (False: the full test every step)
         self.set_obstacles(obstacles)
         self.acting = False          # the last step changed the demand
         self.acted_t = -math.inf     # when it last did (telemetry holds the flag a while)
@@ -146,6 +198,8 @@ class SafetyLayer:
         """The obstacles known (Polygon / Circle, ENU, true outlines), replacing all."""
         self._shapes = []
         self._bbox = (math.inf, math.inf, -math.inf, -math.inf)
+        self._window = None
+        self._retry = 0
         for s in shapes:
             self.add_obstacle(s)
 
@@ -153,6 +207,8 @@ class SafetyLayer:
         """One more obstacle (e.g. sensed), at run time."""
         sh = _Shape(shape)
         self._shapes.append(sh)
+        self._window = None   # the clear window: (x, y, pdx, pdy, pmx, pmy, slack^2), or None
+        self._retry = 0       # steps until a window is sought again
         b, c = self._bbox, sh.bbox
         self._bbox = (min(b[0], c[0]), min(b[1], c[1]), max(b[2], c[2]), max(b[3], c[3]))
 
@@ -175,19 +231,37 @@ class SafetyLayer:
         vd = math.hypot(vdx, vdy)
         vm = math.hypot(vx, vy)
         # the stopping paths along the demand and along the measured velocity
-        Dd = stopping_distance(vd, a, tr)
-        Dm = stopping_distance(vm, a, tr)
-        pdx, pdy = (x + vdx / vd * Dd, y + vdy / vd * Dd) if vd > 1e-9 else (x, y)
-        pmx, pmy = (x + vx / vm * Dm, y + vy / vm * Dm) if vm > 1e-9 else (x, y)
+        # (stopping_distance's expression written out: two calls less at 250 Hz)
+        a2 = 2.0 * a
+        Dd = vd * tr + vd * vd / a2
+        Dm = vm * tr + vm * vm / a2
         reach = m + cfg.gate_m
         R = reach + (Dd if Dd > Dm else Dm)        # nothing farther can constrain
         x0, y0, x1, y1 = self._bbox
         if x < x0 - R or x > x1 + R or y < y0 - R or y > y1 + R:
             return vdx, vdy                        # far from everything: one test
+        pdx, pdy = (x + vdx / vd * Dd, y + vdy / vd * Dd) if vd > 1e-9 else (x, y)
+        pmx, pmy = (x + vx / vm * Dm, y + vy / vm * Dm) if vm > 1e-9 else (x, y)
+        if self.prefilter:
+            # the clear window (_clear; its test written out here: one call less at 250 Hz)
+            w = self._window
+            if w is not None:
+                s2 = w[6]
+                ex, ey = x - w[0], y - w[1]
+                if ex * ex + ey * ey < s2:
+                    ex, ey = pdx - w[2], pdy - w[3]
+                    if ex * ex + ey * ey < s2:
+                        ex, ey = pmx - w[4], pmy - w[5]
+                        if ex * ex + ey * ey < s2:
+                            return vdx, vdy        # both stopping paths clear of everything
+            if self._clear(x, y, pdx, pdy, pmx, pmy, reach, R - reach):
+                return vdx, vdy
         self._att = (phi, theta, psi)
         self._acc = None
         ox, oy = vdx, vdy
         slide = cfg.behave == Behaviour.SLIDE
+        pre = self.prefilter
+        R_far = R + FAR_EPS_M
         # sliding off one edge can push into another (a concave corner): a second pass
         for _pass in (0, 1) if slide else (0,):
             for sh in self._shapes:
@@ -215,12 +289,12 @@ class SafetyLayer:
                 # nearest way; outside, an edge facing away is never touched first (its
                 # ends belong to edges facing the vehicle)
                 inside = (ddx == 0.0 and ddy == 0.0) and point_in_polygon(x, y, sh.verts)
-                for e0x, e0y, e1x, e1y, enx, eny, ec in sh.edges:
+                for e0x, e0y, e1x, e1y, enx, eny, ec, wx, wy, L2, L in sh.edges:
                     h = enx * x + eny * y - ec           # height over the edge's line
                     if h < 0.0 and not inside:
                         continue
-                    wx, wy = e1x - e0x, e1y - e0y
-                    L2 = wx * wx + wy * wy
+                    if pre and h > R_far:
+                        continue                         # the edge is farther than its line
                     tt = ((x - e0x) * wx + (y - e0y) * wy) / L2
                     tt = 0.0 if tt < 0.0 else (1.0 if tt > 1.0 else tt)
                     qx, qy = e0x + tt * wx, e0y + tt * wy
@@ -233,8 +307,10 @@ class SafetyLayer:
                         # edge's line (cheap: both ends are), or from the edge itself
                         far = h > reach
                         if (far and enx * pdx + eny * pdy - ec > reach or
+                                pre and _beyond_edge_end(x, y, pdx, pdy, e0x, e0y, wx, wy, L, reach) or
                                 _seg_seg_dist(x, y, pdx, pdy, e0x, e0y, e1x, e1y) > reach) and \
                                 (far and enx * pmx + eny * pmy - ec > reach or
+                                 pre and _beyond_edge_end(x, y, pmx, pmy, e0x, e0y, wx, wy, L, reach) or
                                  _seg_seg_dist(x, y, pmx, pmy, e0x, e0y, e1x, e1y) > reach):
                             continue
                     if d < 1e-9:
@@ -254,6 +330,31 @@ class SafetyLayer:
             self.events.append(SafetyLimited(slide, math.hypot(ox, oy), math.hypot(vdx, vdy),
                                              self.clearance_m - m))
         return vdx, vdy
+
+    def _clear(self, x, y, pdx, pdy, pmx, pmy, reach, D) -> bool:
+        """Whether both stopping paths are farther than reach (+ FAR_EPS_M) from every
+        outline: then every edge fails the gate (or is farther than R), and nothing is
+        limited. Within the window kept (each end within its slack of where it was)
+        without a distance worked out; else the window is sought afresh, not more
+        often than every WINDOW_RETRY_STEPS while none with WINDOW_MIN_M of slack is found."""
+        w = self._window
+        if w is not None:
+            s2 = w[6]
+            ax, ay = x - w[0], y - w[1]
+            bx, by = pdx - w[2], pdy - w[3]
+            cx, cy = pmx - w[4], pmy - w[5]
+            if ax * ax + ay * ay < s2 and bx * bx + by * by < s2 and cx * cx + cy * cy < s2:
+                return True
+            self._window = None
+        if self._retry > 0:
+            self._retry -= 1
+            return False
+        slack = _paths_clearance(self._shapes, x, y, pdx, pdy, pmx, pmy, D) - reach - FAR_EPS_M
+        if not slack > WINDOW_MIN_M:
+            self._retry = WINDOW_RETRY_STEPS
+            return False
+        self._window = (x, y, pdx, pdy, pmx, pmy, slack * slack)
+        return True
 
     def _constrain(self, d, nx, ny, vx, vy, vdx, vdy, slide):
         """One boundary at distance d, outward normal n: the demand's speed towards it

@@ -20,9 +20,9 @@ import math
 from dataclasses import dataclass
 
 from ..common.frames import wrap_pi
-from ..common.messages import (COURSE, DONE, HEIGHT, MOTORS_IDLE, MOTORS_OFF, MOTORS_RUN, NO_PATH, VELOCITY,
-                               YAW_FIXED, YAW_RATE, YAW_ROI, FlyLeg, FlyVelocity, GuidanceStatus, HoldAt, LandAt,
-                               MotorsIdle, MotorsOff, PilotAngle, PilotInput, PilotVelocity, Setpoint, TakeOff)
+from ..common.messages import (AVOID, COURSE, DONE, HEIGHT, MOTORS_IDLE, MOTORS_OFF, MOTORS_RUN, NO_PATH, PATH,
+                               VELOCITY, YAW_FIXED, YAW_RATE, YAW_ROI, FlyLeg, FlyVelocity, GuidanceStatus, HoldAt,
+                               LandAt, MotorsIdle, MotorsOff, PilotAngle, PilotInput, PilotVelocity, Setpoint, TakeOff)
 from .follower import U_3D_MIN_MPS, LegFollower  # (the slowest a 3-D leg slows to for its height)
 from .pilot import PilotConfig, PilotGuidance
 
@@ -83,7 +83,7 @@ class Guidance:
         sp = self.sp
         st = self.status
         sp.yaw_rad = self.psi_d
-        if isinstance(target, MotorsOff) or isinstance(target, MotorsIdle):
+        if isinstance(target, (MotorsOff, MotorsIdle)):
             sp.motors = MOTORS_OFF if isinstance(target, MotorsOff) else MOTORS_IDLE
             self._running = False
             self.yaw_d = None
@@ -131,7 +131,8 @@ class Guidance:
         vz_d = 0.0
         if isinstance(target, FlyLeg):
             f = self.follower
-            if f.active and m.t >= self._next_guid:
+            fm = f.mode                 # (f.active without the property call: 250 Hz)
+            if (fm == PATH or fm == AVOID) and m.t >= self._next_guid:
                 self._next_guid = m.t + 1.0 / cfg.rate_hz - 1e-9
                 self.psi_d = f.update(m, m.t)
                 sp.yaw_rad = self.psi_d
@@ -152,11 +153,13 @@ class Guidance:
                 elif f.mode == NO_PATH:
                     st.no_path = True
                     self.hold = (m.x, m.y, self.z_d if self.z_d > 0.5 else m.z)
-            if f.active or (f.mode == DONE and not target.stop_at_end and not self._alt_wait):
+            fm = f.mode                 # (update may have changed it)
+            if fm == PATH or fm == AVOID or (fm == DONE and not target.stop_at_end and not self._alt_wait):
                 # cruise (on past a leg's end that does not stop, until the next leg)
                 sp.horizontal = COURSE
                 sp.course_rad = self.psi_d
-                v_lim = f.speed_limit(m.x, m.y, math.hypot(m.vx, m.vy))
+                U = math.hypot(m.vx, m.vy)
+                v_lim = f.speed_limit(m.x, m.y, U)
                 sp.speed_mps = min(speed_mps, v_lim)
                 # the ramp's slope while it is what limits (docs/paper.md §8)
                 sp.accel_fwd_mps2 = f.accel_ff if v_lim <= speed_mps else 0.0
@@ -167,8 +170,7 @@ class Guidance:
                     # a leg that stops is done within its acceptance radius: the height
                     # arrives there
                     d_rem = f.remaining_m(m.x, m.y) - (f.radius if target.stop_at_end else 0.0)
-                    vz_d, u_lim = self._leg_height(z, d_rem if d_rem > 0.0 else 0.0, math.hypot(m.vx, m.vy),
-                                                   sp.speed_mps, dt)
+                    vz_d, u_lim = self._leg_height(z, d_rem if d_rem > 0.0 else 0.0, U, sp.speed_mps, dt)
                     if u_lim < sp.speed_mps:
                         sp.speed_mps = u_lim
                         sp.accel_fwd_mps2 = 0.0
@@ -220,18 +222,25 @@ class Guidance:
         the straight line from where it is, at the rate the horizontal speed U gives on
         it; on a steep one (the horizontal speed u_cmd would arrive first) the height
         climbs or descends at its limit and the horizontal is slowed to the time the
-        height still needs. -> (vz_d, the horizontal speed allowed)."""
+        height still needs. -> (vz_d, the horizontal speed allowed; inf where it is sure
+        to be above u_cmd)."""
         cfg = self.cfg
         dz = z1 - self.z_d
         adz = abs(dz)
         az = cfg.accel_z_mps2
         up = dz > 0.0
-        v_cap = cfg.up_mps if up else cfg.dn_mps
+        v_cap = v_rate = cfg.up_mps if up else cfg.dn_mps
         v_stop = math.sqrt(2.0 * az * adz)
         if v_stop < v_cap:
             v_cap = v_stop
         u_lim = math.inf
-        if adz >= 0.05 and d_rem != math.inf:
+        # the climb time is at most adz / v_lo + v_rate / az (v_lo <= the profile's rate,
+        # the acceleration from vz_along at most a full one): a d_rem beyond u_cmd times
+        # that (with a margin for rounding) allows more than u_cmd, and then u_lim, which
+        # only counts below u_cmd, is not worked out (inf: the same decisions)
+        v_lo = 0.7 * v_stop if 0.7 * v_stop < v_rate else v_rate
+        far = v_lo > 0.0 and d_rem > 1.001 * u_cmd * (adz / v_lo + v_rate / az)
+        if adz >= 0.05 and d_rem != math.inf and not far:
             vz_along = self.vz_d if up else -self.vz_d
             u_lim = d_rem / self._climb_time_s(adz, up, vz_along if vz_along > 0.0 else 0.0)
             if u_lim < U_3D_MIN_MPS:

@@ -167,7 +167,8 @@ class Navigator:
         self._active.on_active(c, done)
         if self.landed or self._idle_since is not None:   # (otherwise it has nothing to do)
             self._auto_disarm()
-        acts = self._check_failsafes()
+        acts = self.failsafes.check(c.t, m, self.armed, self.landed, self._mode, c.target, self.home,  # (no hop)
+                                    self.battery, self.ctrl)
         if acts:
             self._response.carry_out(acts)
         if not self.armed:
@@ -207,10 +208,12 @@ class Navigator:
             if c.velocity_until is not None and m.t > c.velocity_until:
                 c.velocity_until = None
                 c.hold_here()            # GUID_TIMEOUT: no new velocity, stop
-        if isinstance(tgt, _AIR_TARGETS) and m.pos_valid and not self.landed and \
-                self.touchdown.update(m, g.z_target_m):
-            self._touched_down()
-            done = False
+        if isinstance(tgt, _AIR_TARGETS) and m.pos_valid and not self.landed:
+            td = self.touchdown      # (update's first test, where it has nothing to reset, without a call)
+            if not (td.since is None and (g.z_target_m > td.SETPOINT_M or m.z > td.CLEAR_M)) and \
+                    td.update(m, g.z_target_m):
+                self._touched_down()
+                done = False
         return done
 
     def _landing(self, c: NavContext, m, tgt) -> None:
