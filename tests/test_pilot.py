@@ -95,9 +95,17 @@ def test_overrides_count_only_when_addressed_to_us():
     v.send(mav.MAVLink_manual_control_message(2, 0, 1000, 0, 0, 0))   # MANUAL_CONTROL to system 2
     v.step(1)
     assert rc(v)[0][:2] == [1500, 1500]
-    override(v, src=245, c1=1900)                # to us from any ground station (MAVSDK is 245)
+    override(v, src=245, c1=1900)                # to us, but not from SYSID_MYGCS (255): ArduCopter drops it
+    v.send(mav.MAVLink_manual_control_message(1, 1000, 0, 0, 0, 0), signed_by=MavWire(245, 190))
+    override(v, src=245, c1=1900)                # (said once, not per message)
+    v.step(1)
+    assert rc(v)[0][:2] == [1500, 1500]
+    said = [t for t in v.texts() if "from system 245 ignored" in t]
+    assert said == ["RC override from system 245 ignored: SYSID_MYGCS is 255"], said
+    override(v, c1=1900)                         # from SYSID_MYGCS
     v.step(1)
     assert rc(v)[0][:2] == [1900, 1500]
+    v.send(mav.MAVLink_param_set_message(1, 1, b"SYSID_MYGCS", 245, mav.MAV_PARAM_TYPE_INT16))
     v.send(mav.MAVLink_manual_control_message(1, 1000, 0, 0, 0, 0), signed_by=MavWire(245, 190))
     v.step(1)
     assert rc(v)[0][:2] == [1500, 1100]          # (MANUAL_CONTROL sets all four stick channels)

@@ -88,8 +88,8 @@ def test_overrides_echo_stabilize_refuses_throttle_high_and_manual_control_flies
 
 
 def test_mavsdk_manual_control_flies_poshold(tmp_path):
-    """MAVSDK's ManualControl (a scripting client; system 245, not SYSID_MYGCS):
-    start_position_control sets ArduCopter's POSHOLD, half forward for 5 s moves it."""
+    """MAVSDK's ManualControl (a scripting client, system 245): with SYSID_MYGCS 245, as
+    on ArduCopter, start_position_control sets POSHOLD and half forward for 5 s moves it."""
     from mavsdk import ComponentType, Configuration, Mavsdk, log_subscribe
     from mavsdk.plugins.action import Action
     from mavsdk.plugins.manual_control import ManualControl
@@ -98,7 +98,9 @@ def test_mavsdk_manual_control_flies_poshold(tmp_path):
     from sitl import free_port
     log_subscribe(lambda *a: True)
     port = free_port()
-    with Sitl(tmp_path, scenario="paper-2", speed="1", gcs_ports=[port]):
+    params = tmp_path / "mygcs.yaml"
+    params.write_text("SYSID_MYGCS: 245\n")          # sticks are taken from SYSID_MYGCS only
+    with Sitl(tmp_path, scenario="paper-2", speed="1", gcs_ports=[port], extra_ap=["--params", str(params)]):
         m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
         try:
             m.add_any_connection(f"udpin://127.0.0.1:{port}")

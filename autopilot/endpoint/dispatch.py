@@ -121,19 +121,35 @@ def _set_gps_global_origin(vs, m, link, peer, now):
     return []
 
 
+STICKS_NOTICE_S = 5.0      # sticks from another system than SYSID_MYGCS: said at most this often
+
+
+def _from_pilots_gcs(vs, m, what: str, now: float) -> bool:
+    """Sticks are taken from SYSID_MYGCS only, as ArduCopter's GCS_MAVLINK does (a second
+    ground station cannot fly the vehicle). ArduCopter drops the others in silence, a
+    classic trap with MAVSDK (system 245): uqh says so, at most every STICKS_NOTICE_S."""
+    src, mine = m.get_srcSystem(), int(vs.p["SYSID_MYGCS"])
+    if src == mine:
+        return True
+    last = vs.stick_notices.get(src)
+    if last is None or now - last >= STICKS_NOTICE_S:
+        vs.stick_notices[src] = now
+        vs.refuse(f"{what} from system {src} ignored: SYSID_MYGCS is {mine}")
+    return False
+
+
 def _rc_override(vs, m, link, peer, now):
     """RC_CHANNELS_OVERRIDE to our system id (not a broadcast: sticks are for one
-    vehicle), from any ground station: ArduPilot takes only SYSID_MYGCS's, which would
-    ignore MAVSDK (system 245) unless SYSID_MYGCS were changed."""
-    if m.target_system == vs.sysid:
+    vehicle) from SYSID_MYGCS."""
+    if m.target_system == vs.sysid and _from_pilots_gcs(vs, m, "RC override", now):
         vs.flight.rc_override([getattr(m, f"chan{i}_raw", 0) for i in range(1, 19)])
     return []
 
 
 def _manual_control(vs, m, link, peer, now):
-    """MANUAL_CONTROL (QGC's joystick, MAVSDK's ManualControl) to our system id: the axes
-    override the stick channels (buttons are not used)."""
-    if int(m.target) == vs.sysid:
+    """MANUAL_CONTROL (QGC's joystick, MAVSDK's ManualControl) to our system id from
+    SYSID_MYGCS: the axes override the stick channels (buttons are not used)."""
+    if int(m.target) == vs.sysid and _from_pilots_gcs(vs, m, "MANUAL_CONTROL", now):
         vs.flight.manual_control(int(m.x), int(m.y), int(m.z), int(m.r))
     return []
 

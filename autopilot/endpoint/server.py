@@ -58,6 +58,7 @@ class VehicleServer:
         self.wall = 0.0
         self.unix_offset = None            # wall (monotonic) -> unix time, set by the process
         self.errors = 0                    # unexpected exceptions caught (logged)
+        self.stick_notices = {}            # system id -> when sticks from it were last refused (dispatch)
         self._error_counts: dict = {}
         self.on_reboot: list = []          # callbacks(new FlightStack) after a reboot
         self.on_sysid: list = []           # callbacks(sysid) when the system id changes
