@@ -27,6 +27,30 @@ class LandDetector:
         return False
 
 
+class AutoDisarm:
+    """ArduCopter's auto_disarm_check as a timer: armed, landed and idle for DISARM_DELAY
+    (0: never). `due(t, idle)` -> True once, when the delay has run out; `active`: it is
+    counting (the navigator asks only then, or when landed)."""
+
+    def __init__(self):
+        self.since = None
+
+    @property
+    def active(self) -> bool:
+        return self.since is not None
+
+    def due(self, t: float, idle: bool, delay_s: float) -> bool:
+        if delay_s <= 0 or not idle:
+            self.since = None
+            return False
+        if self.since is None:
+            self.since = t
+        elif t - self.since >= delay_s:
+            self.since = None
+            return True
+        return False
+
+
 class TouchdownDetector:
     """A touch-down outside a landing (ArduCopter's land detector runs in every mode: in
     AUTO a waypoint below the vehicle's reach, a hold on the ground). On the ground means

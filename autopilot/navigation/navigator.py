@@ -25,7 +25,7 @@ from ..common.modes import Mode
 from .context import DR_LAND_FLOOR_M, After, NavContext
 from .failsafe import FailsafeConfig, Failsafes, FenceConfig
 from .failsafe_response import FailsafeResponse
-from .land_detector import TouchdownDetector
+from .land_detector import AutoDisarm, TouchdownDetector
 from .modes import MODES, guided
 from .modes import auto
 from .modes.auto import NAV_COMMANDS
@@ -75,7 +75,7 @@ class Navigator:
         self.battery = None              # common.messages.BatteryState (None: not measured)
         self.ctrl = None                 # common.messages.ControlStatus of the last step (crash check)
         self.rally: list = []            # common.mission.RallyPoint
-        self._idle_since = None          # armed on the ground since (auto-disarm)
+        self.auto_disarm = AutoDisarm()  # armed, landed and idle for DISARM_DELAY
         self._snap = None                # the snapshot of the last step, once built
         self._response = FailsafeResponse(self)
         c = self.ctx = NavContext(self, safe_point or (lambda x, y, reach_from=None: (x, y)))   # what the modes get
@@ -165,8 +165,10 @@ class Navigator:
             return c.target                # no path: LOITER now
         c.target_done = done
         self._active.on_active(c, done)
-        if self.landed or self._idle_since is not None:   # (otherwise it has nothing to do)
-            self._auto_disarm()
+        if (self.landed or self.auto_disarm.active) and self.auto_disarm.due(
+                c.t, self.armed and self.landed and isinstance(c.target, MotorsIdle), self.cfg.disarm_delay_s):
+            self.emit(StatusText("Auto disarmed", Severity.INFO))
+            self.disarm(force=True)
         acts = self.failsafes.check(c.t, m, self.armed, self.landed, self._mode, c.target, self.home,  # (no hop)
                                     self.battery, self.ctrl)
         if acts:
@@ -254,20 +256,6 @@ class Navigator:
         self.mode = Mode.LOITER
         self.emit(ModeChanged(Mode.LOITER))
         self.ctx.hold_here()
-
-    def _auto_disarm(self) -> None:
-        """ArduCopter's auto_disarm_check: armed, landed and idle for DISARM_DELAY."""
-        d = self.cfg.disarm_delay_s
-        if d <= 0 or not self.armed or not self.landed or not isinstance(self.ctx.target, MotorsIdle):
-            self._idle_since = None
-            return
-        t = self.ctx.t
-        if self._idle_since is None:
-            self._idle_since = t
-        elif t - self._idle_since >= d:
-            self._idle_since = None
-            self.emit(StatusText("Auto disarmed", Severity.INFO))
-            self.disarm(force=True)
 
     # -- failsafes -----------------------------------------------------------------------------
     def _check_failsafes(self):
