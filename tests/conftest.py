@@ -6,12 +6,17 @@
     python -m pytest -q -m fast        # the fast tier
     python -m pytest -q                # everything (what CI runs)
 """
+import os
+
 import pytest
 
 TIERS = ("fast", "flight", "process")
 
 
 def pytest_configure(config):
+    # the fast tier alone draws a fifth of the property tests' examples (tests/tools/examples.py)
+    if (config.getoption("markexpr", "") or "").strip() == "fast":
+        os.environ["UQH_FAST_TIER"] = "1"
     config.addinivalue_line("markers", "fast: in-memory tests of the sans-IO objects (the fast tier)")
     config.addinivalue_line("markers", "flight: whole simulated flights in one process")
     config.addinivalue_line("markers", "process: starts processes and talks to them over loopback")

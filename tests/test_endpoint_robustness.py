@@ -10,6 +10,7 @@ import os
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from tools.examples import n_examples
 
 from autopilot.common.events import StatusText
 from autopilot.common.frames import GeoOrigin
@@ -34,7 +35,7 @@ FLOATS = st.one_of(st.sampled_from(NASTY_FLOATS), st.floats(width=32))
 INT_RANGES = {"int8_t": (-2 ** 7, 2 ** 7 - 1), "uint8_t": (0, 2 ** 8 - 1), "int16_t": (-2 ** 15, 2 ** 15 - 1),
               "uint16_t": (0, 2 ** 16 - 1), "int32_t": (-2 ** 31, 2 ** 31 - 1), "uint32_t": (0, 2 ** 32 - 1),
               "int64_t": (-2 ** 63, 2 ** 63 - 1), "uint64_t": (0, 2 ** 64 - 1)}
-SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=list(HealthCheck))
+SETTINGS = settings(max_examples=n_examples(150), deadline=None, suppress_health_check=list(HealthCheck))
 
 
 def _int(t):
@@ -448,7 +449,7 @@ def test_integer_parameters_round_as_ardupilot_and_say_so(tmp_path):
     assert [e.error for e in errs] == [mav.MAV_PARAM_ERROR_DOES_NOT_EXIST] * 3
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=n_examples(300), deadline=None)
 @given(name=st.sampled_from(sorted(SPECS)), frac=st.floats(-2, 3))
 def test_every_parameter_keeps_to_its_range(name, frac):
     """uqh's own parameters keep to their range; ArduCopter's keep to their safe bounds

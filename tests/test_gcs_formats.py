@@ -8,6 +8,7 @@ import pytest
 import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tools.examples import n_examples
 
 from autopilot.common.frames import GeoOrigin
 from autopilot.mavlink.items import FENCE, FENCE_INC_CIRCLE, FRAME_REL_INT, Item, scenario_mission_items
@@ -103,7 +104,7 @@ def test_bundled_scenarios_round_trip_exactly_through_yaml(tmp_path):
 coord = st.integers(-3000, 3000).map(lambda v: v / 10)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=n_examples(200), deadline=None)
 @given(pts=st.lists(st.tuples(coord, coord), min_size=1, max_size=8),
        alts=st.lists(st.one_of(st.none(), st.integers(1, 400).map(float)), min_size=8, max_size=8),
        speeds=st.lists(st.one_of(st.none(), st.sampled_from([1.0, 2.5, 5.0, 12.0, 20.0])), min_size=8, max_size=8),
@@ -264,7 +265,7 @@ _field = st.one_of(st.integers(-10**12, 10**12).map(str), st.floats(allow_nan=Tr
                    st.sampled_from(["nan", "inf", "-1", "0", "16", "5100", "5002", "x", "", "1e400"]))
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=n_examples(300), deadline=None)
 @given(rows=st.lists(st.lists(_field, min_size=0, max_size=14), max_size=8))
 def test_any_wpl_text_reads_or_is_one_format_error(tmp_path_factory, rows):
     f = tmp_path_factory.mktemp("w") / "x.waypoints"
@@ -284,7 +285,7 @@ _json = st.recursive(st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10*
                      max_leaves=20)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=n_examples(300), deadline=None)
 @given(mission=_json, fence=_json, rally=_json, home=st.one_of(_json, st.just([48.6, 6.1, 200])))
 def test_any_plan_json_reads_or_is_one_format_error(tmp_path_factory, mission, fence, rally, home):
     d = {"fileType": "Plan", "mission": {"plannedHomePosition": home, "items": mission}, "geoFence": fence,

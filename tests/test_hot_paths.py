@@ -10,6 +10,7 @@ import struct
 
 import pytest
 from hypothesis import given, settings, strategies as st
+from tools.examples import n_examples
 
 from autopilot.common.messages import BatteryState, Measurement
 from autopilot.common.modes import Mode
@@ -65,7 +66,7 @@ def test_compiled_link_is_the_interpreted_link_on_the_check_values():
         assert same(k(*v), simstep.link_reference(v)), v
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=n_examples(300), deadline=None)
 @given(st.lists(st.one_of(st.floats(-2e6, 2e6), st.floats(allow_nan=True, allow_infinity=True),
                           st.sampled_from(SPECIAL)), min_size=12, max_size=12))
 def test_compiled_link_is_the_interpreted_link_on_any_values(v):

@@ -7,6 +7,7 @@ import math
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tools.examples import n_examples
 
 from autopilot.common.frames import GeoOrigin
 from autopilot.common.mission import (CONDITION_DELAY, DO_CHANGE_SPEED, DO_JUMP, DO_SET_ROI_LOCATION,
@@ -124,7 +125,7 @@ def same(a, b):
                for x, y in zip(a.__dict__.values(), b.__dict__.values()))
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=n_examples(300), deadline=None)
 @given(items())
 def test_item_wire_and_storage_round_trips_never_raise(it):
     wire = MavWire(1, 1)
@@ -145,7 +146,7 @@ def test_item_wire_and_storage_round_trips_never_raise(it):
     validate_rally([back])
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=n_examples(300), deadline=None)
 @given(st.floats(allow_nan=True, allow_infinity=True, width=32), st.floats(allow_nan=True, allow_infinity=True, width=32),
        st.sampled_from([NAV_WAYPOINT, mav.MAV_CMD_DO_DIGICAM_CONTROL]))
 def test_legacy_mission_item_with_any_coordinates_never_raises(lat, lon, cmd):

@@ -12,6 +12,7 @@ import struct
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from tools.examples import n_examples
 
 from autopilot.mavlink.dialect import mav
 from autopilot.mavlink.items import Item
@@ -360,7 +361,7 @@ def test_uploads_complete_through_loss_duplicates_and_reordering(drop):
     retries, 1.5 s apart) are lost: 0.3^6 = 0.07 % at 30 % loss; after the first request
     has come back the vehicle's 250 ms re-requests carry the transfer."""
     failures = []
-    cases = 150 * SCALE
+    cases = n_examples(150 * SCALE)
     for seed in range(cases):
         up, t = _check_upload(seed, 1 + seed % 25, drop, 0.05, 0.1)
         if up.result != ACCEPTED:
@@ -370,7 +371,7 @@ def test_uploads_complete_through_loss_duplicates_and_reordering(drop):
 
 
 def test_downloads_complete_through_loss_and_match_the_vehicle():
-    for seed in range(200 * SCALE):
+    for seed in range(n_examples(200 * SCALE)):
         rng = random.Random(seed)
         store = Store()
         store.items[FENCE] = make_items(seed % 30, FENCE, rng)
@@ -408,7 +409,7 @@ def test_at_70_percent_loss_a_100_item_upload_ends_with_a_reason_in_bounded_time
     assert max(e[1] for e in ended) < 101 * 3 * GIVE_UP_S
 
 
-@settings(max_examples=300 * SCALE, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=n_examples(300 * SCALE), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(0, 40), drop_up=st.floats(0, 0.6),
        drop_down=st.floats(0, 0.6), dup=st.floats(0, 0.3), reorder=st.floats(0, 0.5),
        legacy=st.booleans())

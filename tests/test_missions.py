@@ -5,6 +5,7 @@ import multiprocessing as mp
 
 import numpy as np
 import pytest
+from tools.examples import n_examples
 
 from uqh_sitl.evaluation.judge import (Circle, Polygon, Zones, judge, kinematic_profile, obstacle_distance_m,
                             obstacle_geometry, profile_time_s, reference_route)
@@ -31,7 +32,7 @@ def test_same_seed_same_mission_other_seed_other_mission():
 
 def test_noisy_variant_same_geometry_with_wind_and_noise():
     winds = []
-    for seed in range(20):
+    for seed in range(n_examples(20, fast=8)):
         q, n = random_mission(seed), random_mission(seed, noisy=True)
         winds.append(math.hypot(*n.wind_mean))
         assert q.path == n.path and q.obstacles == n.obstacles and q.start == n.start

@@ -8,6 +8,7 @@ import random
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from tools.examples import n_examples
 
 from autopilot.mavlink.dialect import mav
 from autopilot.mavlink.wire import MavWire
@@ -115,7 +116,7 @@ def test_full_download_through_loss_each_way(drop):
     v = Vehicle()
     v.step(2)
     times = []
-    for seed in range(25 * SCALE):
+    for seed in range(n_examples(25 * SCALE)):
         pd = ParamDownloader()
         t = run(v, pd, LossyChannel(random.Random(seed), drop=drop, dup=0.05, reorder=0.1))
         assert pd.done and not pd.error and pd.params == TABLE, (seed, pd.error)
@@ -139,7 +140,7 @@ def test_at_70_percent_loss_it_ends_with_the_count_of_what_is_missing():
     assert max(t for _, t in outcomes) < 300
 
 
-@settings(max_examples=60 * SCALE, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=n_examples(60 * SCALE), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**32 - 1), drop_up=st.floats(0, 0.6), drop_down=st.floats(0, 0.6),
        dup=st.floats(0, 0.3), reorder=st.floats(0, 0.5))
 def test_any_loss_pattern_ends_and_what_it_returns_is_the_vehicle_table(seed, drop_up, drop_down, dup, reorder):

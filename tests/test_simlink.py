@@ -5,6 +5,7 @@ import random
 import struct
 
 from hypothesis import given, settings, strategies as st
+from tools.examples import n_examples
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from autopilot.common.messages import BatteryState, ImuSample, Measurement
@@ -123,7 +124,7 @@ def test_corrupt_frames_are_dropped_and_the_next_frame_survives():
     assert FastCodec.split(b"") == ([], b"")
 
 
-@settings(max_examples=600, deadline=None)
+@settings(max_examples=n_examples(600), deadline=None)
 @given(st.binary(max_size=400))
 def test_random_bytes_never_raise(data):
     fast, rest = FastCodec.split(data)
@@ -139,7 +140,7 @@ def _valid_step(seed):
         t_us, rand_meas(rng, t_us), rand_imu(rng, t_us / 1e6), rand_batt(rng, t_us / 1e6)))
 
 
-@settings(max_examples=600, deadline=None)
+@settings(max_examples=n_examples(600), deadline=None)
 @given(st.integers(0, 1000), st.lists(st.tuples(st.integers(0, 10 ** 6), st.integers(0, 255)), max_size=8),
        st.integers(0, 400), st.booleans())
 def test_mutated_datagrams_never_raise(seed, flips, cut, cut_it):
@@ -162,7 +163,7 @@ anyfloat = st.one_of(st.floats(), st.sampled_from([1e300, -1e300, 3.5e38, math.i
 anyint = st.one_of(st.integers(-2 ** 70, 2 ** 70), st.sampled_from([-1, 0, 2 ** 31, 2 ** 32, 2 ** 64]))
 
 
-@settings(max_examples=400, deadline=None)
+@settings(max_examples=n_examples(400), deadline=None)
 @given(st.sampled_from(sorted(simlink._CLASSES)), st.data())
 def test_packing_any_values_never_raises(msgid, data):
     """Values out of any field's range are clamped (integers) or become +-inf (floats),

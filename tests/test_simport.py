@@ -6,6 +6,7 @@ import math
 import random
 
 from hypothesis import given, settings, strategies as st
+from tools.examples import n_examples
 
 from autopilot.common.messages import BatteryState, ImuSample, Measurement
 from autopilot.endpoint.simport import REBIND_S, RESTART_AFTER, SimPort
@@ -173,7 +174,7 @@ def test_position_loss_gives_predicted_measurements():
     assert p.stats["predicted"] == 10
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=n_examples(300), deadline=None)
 @given(st.binary(max_size=300), st.integers(0, 2), st.floats(0, 10))
 def test_any_datagram_from_anyone_never_raises(data, who, now):
     p, f, _ = port()
@@ -184,7 +185,7 @@ def test_any_datagram_from_anyone_never_raises(data, who, now):
         assert all(math.isfinite(getattr(m, n)) for n in ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi"))
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=n_examples(300), deadline=None)
 @given(st.integers(0, 10 ** 6), st.lists(st.tuples(st.integers(0, 10 ** 4), st.integers(0, 255)), max_size=6))
 def test_mutated_steps_from_the_simulator_never_raise(seed, flips):
     rng = random.Random(seed)

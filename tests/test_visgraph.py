@@ -10,6 +10,7 @@ from autopilot.common.geometry import (Circle, ConvexSet, Polygon, convex_hull, 
                                        inflate_parts, is_simple_polygon, point_in_polygon,
                                        polygon_boundary_distance)
 from autopilot.avoidance.visgraph import VisibilityGraph, path_length
+from tools.examples import n_examples
 
 
 def random_field(rng, n, size=100.0):
@@ -68,7 +69,7 @@ def inside_zone(p, zone, tol=1e-6):
 
 # the brute-force reference is cubic in the zones' vertices (rounded corners: 5 per
 # corner): ten seeds in the fast tier, the other twenty with the whole flights
-@pytest.mark.parametrize("seed", [s if s < 10 else pytest.param(s, marks=pytest.mark.slow) for s in range(30)])
+@pytest.mark.parametrize("seed", [s if s < n_examples(10, fast=3) else pytest.param(s, marks=pytest.mark.slow) for s in range(30)])
 def test_shortest_path_equals_brute_force(seed):
     rng = random.Random(seed)
     zones = [inflate_obstacle(o, rng.choice([0.0, 2.0, 5.0])) for o in random_field(rng, rng.randint(3, 10))]
