@@ -291,3 +291,22 @@ def test_a_mission_of_the_shape_of_arducopters_navtest_flies_every_item_at_its_a
     assert low > 28.5                                   # no dip at the corners
     assert fast <= 10.0 + 1.0                           # WPNAV_SPEED
     assert not nav.armed and v.pos[2] < 0.2 and math.hypot(v.pos[0] + 2, v.pos[1]) < 1.5   # landed in place
+
+
+def test_the_auto_disarm_delay_starts_again_at_every_arming():
+    """Armed idle on the ground for 6 s of DISARM_DELAY 10, disarmed by hand, armed
+    again: the delay counts from the new arming (ArduCopter's auto_disarm_check resets
+    its timer when armed), not from the first."""
+    v = Vehicle("paper-2", params={"DISARM_DELAY": 10})
+    v.step(5)
+    assert v.set_mode("GUIDED") == mav.MAV_RESULT_ACCEPTED
+    arm = mav.MAV_CMD_COMPONENT_ARM_DISARM
+    assert v.command(arm, 1) == mav.MAV_RESULT_ACCEPTED
+    v.step(int(6.0 / 0.004))
+    assert v.flight.nav.armed
+    assert v.command(arm, 0) == mav.MAV_RESULT_ACCEPTED and not v.flight.nav.armed
+    assert v.command(arm, 1) == mav.MAV_RESULT_ACCEPTED
+    v.step(int(8.0 / 0.004))
+    assert v.flight.nav.armed, "auto-disarmed 8 s after arming with DISARM_DELAY 10"
+    v.step(int(3.0 / 0.004))
+    assert not v.flight.nav.armed and "Auto disarmed" in v.texts()

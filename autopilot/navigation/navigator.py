@@ -303,7 +303,7 @@ class Navigator:
         self.ctx.target = IDLE
         self.no_path = False
         self.ctx.rtl = None
-        self._idle_since = None
+        self.auto_disarm.since = None
         self.failsafes.batt_level = 0
         self.emit(ArmedChanged(True))
         if self.mode is Mode.AUTO:
