@@ -307,7 +307,7 @@ class FlightStack:
             rtl_cone_slope=p["RTL_CONE_SLOPE"], disarm_delay_s=float(p["DISARM_DELAY"]),
             guided_timeout_s=p["GUID_TIMEOUT"], rally_limit_m=p["RALLY_LIMIT_KM"] * 1000.0,
             rally_incl_home=bool(p["RALLY_INCL_HOME"]), circle_rate_dps=p["CIRCLE_RATE"],
-            circle_radius_m=p["CIRCLE_RADIUS"] / 100.0),
+            circle_radius_m=p["CIRCLE_RADIUS"] / 100.0, arming_checks=int(p["ARMING_CHECK"])),
             FailsafeConfig(
                 gcs_enable=p["FS_GCS_ENABLE"], gcs_timeout_s=p["FS_GCS_TIMEOUT"], options=p["FS_OPTIONS"],
                 batt_capacity_mah=float(p["BATT_CAPACITY"]), batt_low_volt=p["BATT_LOW_VOLT"],

@@ -386,8 +386,10 @@ for _ch in range(1, 17):
                   _ac(f"RC{_ch}_REVERSED", 0, "INT8", f"RC{_ch} reversed", 0, 1, acts=True),
                   _ac(f"RC{_ch}_DZ", 0, "INT16", f"RC{_ch} dead zone (us)", 0, 200, acts=True)]
 _AC_SPECS += [
-    # arming (AP_Arming): uqh's pre-arm checks always run (navigation/prearm.py)
-    _ac("ARMING_CHECK", 1, "INT32", "pre-arm checks bitmask (1 all)" + _STORED, 0, 2 ** 31 - 1),
+    # arming (AP_Arming; navigation/prearm.py): position, sensor data and fence are
+    # mandatory; ARMING_CHECK gates the battery (256) and the RC throttle rule (64)
+    _ac("ARMING_CHECK", 1, "INT32", "pre-arm checks bitmask (1 all, 0 none; 64 RC, 256 battery act)",
+        0, 2 ** 31 - 1, acts=True),
     _ac("ARMING_ACCTHRESH", 0.75, "REAL32", "accelerometer consistency threshold (m/s/s)" + _STORED, 0.25, 3.0),
     _ac("ARMING_RUDDER", 2, "INT8", "arm with rudder: 0 no, 1 arm, 2 arm and disarm" + _STORED, 0, 2),
     _ac("ARMING_MIS_ITEMS", 0, "INT32", "required mission items bitmask" + _STORED),

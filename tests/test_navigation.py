@@ -573,6 +573,26 @@ def test_battery_below_low_voltage_refuses_arming():
     assert v.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
 
 
+@pytest.mark.parametrize("checks,battery_checked", [(1, True), (256, True), (256 + 64, True), (0, False),
+                                                    (64, False), (2, False)])
+def test_arming_check_gates_the_battery_check_and_never_the_fence(checks, battery_checked):
+    """ARMING_CHECK as AP_Arming reads it: 1 all, else each check's bit (battery 256);
+    the fence (and position) checks are mandatory whatever it says."""
+    from autopilot.common.messages import BatteryState
+    v = Vehicle("paper-2", params={"ARMING_CHECK": checks, "FENCE_ENABLE": 1})
+    v.step(5)
+    v.flight.set_battery(BatteryState(v.t, 10.2, 1.0, 100.0, 60))
+    assert v.set_mode("GUIDED") == mav.MAV_RESULT_ACCEPTED
+    ring = [Polygon(((50, 50), (100, 50), (100, 100), (50, 100)))]     # the vehicle (5, 20) outside it
+    assert v.upload(inclusion_fence_items(ring, v.origin), FENCE) == mav.MAV_MISSION_ACCEPTED
+    assert v.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_FAILED
+    assert "PreArm: Vehicle breaching Polygon fence" in v.texts()
+    assert v.upload(inclusion_fence_items([Circle((0, 0), 80.0)], v.origin), FENCE) == mav.MAV_MISSION_ACCEPTED
+    got = v.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert got == (mav.MAV_RESULT_FAILED if battery_checked else mav.MAV_RESULT_ACCEPTED)
+    assert ("PreArm: Battery 1 below low voltage failsafe" in v.texts()) == battery_checked
+
+
 def test_armed_on_the_ground_disarms_after_disarm_delay_and_rtl_is_not_armable():
     v = Vehicle("paper-2", params={"DISARM_DELAY": 4})
     v.step(5)

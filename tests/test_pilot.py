@@ -258,6 +258,19 @@ def test_stabilize_s_attitude_follows_the_sticks():
     assert 60.0 < turned < 110.0, turned
 
 
+@pytest.mark.parametrize("checks,refused", [(1, True), (64, True), (0, False), (256, False)])
+def test_the_throttle_low_rule_is_arming_check_bit_64(checks, refused):
+    """AP_Arming_Copter checks the throttle with ARMING_CHECK 1 or its RC bit (64)."""
+    v = Vehicle("paper-2", params={"ARMING_CHECK": checks})
+    v.step(5)
+    assert v.set_mode("STABILIZE") == mav.MAV_RESULT_ACCEPTED
+    override(v, c3=1300)
+    v.step(1)
+    got = v.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert got == (mav.MAV_RESULT_FAILED if refused else mav.MAV_RESULT_ACCEPTED)
+    assert ("Arm: Throttle too high" in v.texts()) == refused
+
+
 def test_stabilize_arms_only_with_the_throttle_low_then_takes_off_on_the_throttle_and_lands():
     v = Vehicle("paper-2")
     v.step(5)

@@ -52,6 +52,7 @@ class NavConfig:
     rtl_loiter_s: float = 5.0     # RTL_LOIT_TIME
     rtl_cone_slope: float = 3.0   # RTL_CONE_SLOPE (< 0.5: no cone)
     disarm_delay_s: float = 10.0  # DISARM_DELAY (0: never)
+    arming_checks: int = 1        # ARMING_CHECK bitmask (1: all; prearm.py)
     guided_timeout_s: float = 3.0  # GUID_TIMEOUT: a velocity target without update stops
     rally_limit_m: float = 300.0  # RALLY_LIMIT_KM (0: any distance)
     rally_incl_home: bool = True  # RALLY_INCL_HOME
@@ -276,7 +277,7 @@ class Navigator:
         """ArduCopter's pre-arm checks that uqh has: the reasons, "PreArm: ..." (empty:
         armable)."""
         return prearm_failures(self.ctx.m, self.pos_ok, self.fence, self.home, self.home_locked, self.battery,
-                               self.failsafes.cfg)
+                               self.failsafes.cfg, self.cfg.arming_checks)
 
     def run_prearm_checks(self) -> bool:
         """MAV_CMD_RUN_PREARM_CHECKS: every failing check as a STATUSTEXT."""

@@ -2,13 +2,15 @@
 failing one as its "PreArm: ..." reason."""
 from __future__ import annotations
 
+from .arming import ARMING_CHECK_ALL, ARMING_CHECK_BATTERY, check_enabled
 from .failsafe import FENCE_ALT_MAX, FENCE_CIRCLE
 
 
-def prearm_failures(m, pos_ok: bool, fence, home, home_locked: bool, battery, fs_cfg) -> list[str]:
+def prearm_failures(m, pos_ok: bool, fence, home, home_locked: bool, battery, fs_cfg,
+                    checks: int = ARMING_CHECK_ALL) -> list[str]:
     """m: the last measurement (None: none yet); fence: the FenceMonitor; home: ENU, kept
-    on arming when home_locked; battery: BatteryState or None; fs_cfg: FailsafeConfig.
-    -> the reasons (empty: armable)."""
+    on arming when home_locked; battery: BatteryState or None; fs_cfg: FailsafeConfig;
+    checks: ARMING_CHECK. -> the reasons (empty: armable)."""
     if m is None:
         return ["PreArm: Waiting for sensor data"]
     out = []
@@ -24,7 +26,7 @@ def prearm_failures(m, pos_ok: bool, fence, home, home_locked: bool, battery, fs
         breached = fence.breached_at(m.x, m.y, m.z - h[2], h) & ~FENCE_ALT_MAX
         if breached:
             out.append(f"PreArm: Vehicle breaching {fence.names(breached)}")
-    if battery is not None:
+    if battery is not None and check_enabled(checks, ARMING_CHECK_BATTERY):
         out += _battery_failures(battery, fs_cfg)
     return out
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 from ...common.messages import MotorsIdle, PilotAngle, PilotVelocity
 from ...guidance.pilot import STICK_CENTRED, climb_rate_mps
 from ..context import NavContext
+from ..arming import ARMING_CHECK_RC, check_enabled
 from .base import IDLE, FlightMode
 
 LIFTED_M = 0.5           # this far above home the vehicle is flying (landed False)
@@ -48,7 +49,7 @@ class PilotMode(FlightMode):
         pilot_ground_step(ctx, self.target, self.manual_throttle)
 
     def arm_check(self, ctx: NavContext) -> str | None:
-        if wants_climb(ctx, self.manual_throttle):
+        if check_enabled(ctx.cfg.arming_checks, ARMING_CHECK_RC) and wants_climb(ctx, self.manual_throttle):
             return "Arm: Throttle too high"
         return None
 
