@@ -24,7 +24,7 @@ from .avoidance.safety import Behaviour, SafetyConfig, SafetyLayer
 from .avoidance.zones import SafetyZones
 from .control.airframe import Airframe
 from .control.controller import ControlConfig, Controller, FuzzyRange
-from .guidance.ekf import CrossTrackEKF
+from .estimation.ekf import CrossTrackEKF
 from .guidance.follower import FollowerConfig, LegFollower
 from .guidance.laws import make_law
 from .common.messages import ATTITUDE, COURSE, MOTORS_RUN, VELOCITY, BatteryState, ControlStatus, GuidanceStatus, \
@@ -32,7 +32,7 @@ from .common.messages import ATTITUDE, COURSE, MOTORS_RUN, VELOCITY, BatteryStat
 from .guidance.pilot import PilotConfig
 from .guidance.stage import Guidance, GuidanceConfig
 from .mavlink.modes import MODE_OF
-from .navigation.dead_reckoning import DeadReckoning
+from .estimation.dead_reckoning import DeadReckoning
 from .navigation.failsafe import FailsafeConfig, FenceConfig
 from .navigation.navigator import NavConfig, Navigator
 from .navigation.snapshot import NavSnapshot, snapshot_of

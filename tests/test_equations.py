@@ -12,7 +12,7 @@ from autopilot.common.messages import Measurement
 from autopilot.control.attitude import KD_TABLE, KP_TABLE, fuzzy_gains
 from autopilot.control.controller import Controller
 from autopilot.control.mixer import unmix
-from autopilot.guidance.ekf import CrossTrackEKF
+from autopilot.estimation.ekf import CrossTrackEKF
 from autopilot.guidance.follower import FollowerConfig, LegFollower
 from autopilot.guidance.laws import PaperLaw, cross_track, paper_heading, predict_xtrack, saturation
 from autopilot.guidance.path import END, START, STOP_LEAD_M, STOP_SPEED_MPS, CornerConfig, build_path

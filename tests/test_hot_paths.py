@@ -17,7 +17,7 @@ from autopilot.common.modes import Mode
 from autopilot.control.attitude import FuzzyPD, fuzzy_gains
 from autopilot.control.mixer import Mixer, unmix
 from autopilot.mavlink.simlink import att_fields, lpn_fields, measurement_from_fields, wire_fields, ID_ATT, ID_LPN
-from autopilot.navigation.dead_reckoning import DeadReckoning
+from autopilot.estimation.dead_reckoning import DeadReckoning
 from autopilot.navigation.failsafe import FailsafeConfig, Failsafes
 from uqh_sitl.runner import simstep
 from uqh_sitl.runner.run import run_scenario

@@ -1,4 +1,4 @@
-"""Estimation in one place (issue 14): the IMU's derived figures and vibration (imu.py),
-the IMU integration that bridges a lost position on the sim link (inertial.py). The
-cross-track EKF of Eq. 5 stays in guidance/ekf.py and the airframe dead reckoning in
-navigation/dead_reckoning.py (see docs/notes/h-endpoint14.md)."""
+"""Estimation in one place (issue 14): the cross-track EKF of Eq. 5 (ekf.py, for the
+guidance), the airframe dead reckoning while the position is lost (dead_reckoning.py,
+for the flight stack), the IMU's derived figures and vibration (imu.py) and the IMU
+integration that bridges a lost position on the sim link (inertial.py)."""

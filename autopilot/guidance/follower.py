@@ -29,7 +29,7 @@ from ..common.events import AvoidanceCleared, AvoidanceEngaged, NoPath, SafePoin
 from ..common.frames import GRAVITY_MPS2, wrap_pi
 from ..common.geometry import Arc, Leg
 from ..common.messages import AVOID, DONE, NO_PATH, PATH
-from .ekf import CrossTrackEKF
+from ..estimation.ekf import CrossTrackEKF
 from .laws import GuidanceLaw, predict_xtrack
 from .path import STOP_FLOOR_MPS, STOP_SPEED_MPS, CornerConfig, Path, build_path
 
