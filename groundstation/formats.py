@@ -96,7 +96,7 @@ def from_scenario(scn, home=None) -> Plan:
     if home is not None:
         scn = replace(scn, home=tuple(home))
     origin = GeoOrigin(*scn.home)
-    return Plan(scenario_mission_items(scn, origin), obstacles_fence_items(scn.obstacles, origin), scn.home, scn,
+    return Plan(scenario_mission_items(scn, origin), obstacles_fence_items(scn.known_obstacles, origin), scn.home, scn,
                 kind="scenario")
 
 

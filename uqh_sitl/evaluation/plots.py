@@ -21,14 +21,20 @@ def plot_report(scn, a, out: Path, margin: float = 5.0, Ts: float = 1.0, crash: 
     from matplotlib.patches import Polygon as MplPolygon
 
     fig, ax = plt.subplots(figsize=(7, 5.2))
+    unknown = getattr(scn, "unknown", frozenset())
+    labelled = set()
     for i, o in enumerate(scn.obstacles):
         verts = o.vertices if not isinstance(o, Circle) else None
+        # an obstacle the vehicle was not told about (known: false) is drawn hatched
+        kind = "Unknown obstacle (sensed)" if i in unknown else "Obstacle"
+        style = dict(fc="tab:orange", ec="saddlebrown", hatch="//", alpha=0.8) if i in unknown else \
+            dict(fc="tab:red", ec="darkred", alpha=0.8)
+        label = kind if kind not in labelled else None
+        labelled.add(kind)
         if verts is not None:
-            ax.add_patch(MplPolygon(verts, closed=True, fc="tab:red", ec="darkred", alpha=0.8,
-                                    label="Obstacle" if i == 0 else None))
+            ax.add_patch(MplPolygon(verts, closed=True, label=label, **style))
         else:
-            ax.add_patch(plt.Circle(o.center, o.radius, fc="tab:red", ec="darkred", alpha=0.8,
-                                    label="Obstacle" if i == 0 else None))
+            ax.add_patch(plt.Circle(o.center, o.radius, label=label, **style))
         z = inflate_obstacle(o, margin)
         ax.add_patch(MplPolygon(z, closed=True, fill=False, ec="tab:red", ls="--", lw=0.8,
                                 label=f"Safety zone ({margin:g} m)" if i == 0 else None))

@@ -40,8 +40,7 @@ def write_report(res, out_dir, plots: bool = True) -> dict:
     geo = {"name": scn.name, "home": {"lat": scn.home[0], "lon": scn.home[1], "alt": scn.home[2]},
            "start": list(scn.start), "altitude": scn.altitude, "speed": scn.speed,
            "path": _path_entries(scn), "duration": scn.duration,
-           "obstacles": [{"circle": {"center": list(o.center), "radius": o.radius}} if isinstance(o, Circle)
-                         else {"polygon": [list(v) for v in o.vertices]} for o in scn.obstacles]}
+           "obstacles": [_obstacle_entry(o, scn.is_known(i)) for i, o in enumerate(scn.obstacles)]}
     tmp = out / ".scenario.yaml.tmp"
     tmp.write_text(yaml.safe_dump(geo, sort_keys=False))
     os.replace(tmp, out / "scenario.yaml")
@@ -49,6 +48,15 @@ def write_report(res, out_dir, plots: bool = True) -> dict:
         plot_report(res.scenario, np.array([r[:12] for r in res.rows], dtype=float).reshape(-1, 12),
                     out, margin=res.margin_m, Ts=res.ts_s, crash=summary["crash"])
     return summary
+
+
+def _obstacle_entry(o, known: bool) -> dict:
+    """An obstacle as the scenario format writes it (`known: false` kept)."""
+    e = {"circle": {"center": list(o.center), "radius": o.radius}} if isinstance(o, Circle) \
+        else {"polygon": [list(v) for v in o.vertices]}
+    if not known:
+        e["known"] = False
+    return e
 
 
 def _path_entries(scn) -> list:

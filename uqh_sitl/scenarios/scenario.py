@@ -47,10 +47,21 @@ class Scenario:
     position_lost_at: float | None = None       # s: LOCAL_POSITION_NED stops (fault injection)
     position_lost_for: float = math.inf         # s: and comes back after this long
     motors_off_at: float | None = None          # s: the rotors get no command from then on (fault injection)
+    # indices into `obstacles` of those with `known: false` (docs/contract.md §6): in the
+    # simulator's world and collision check, never uploaded as fences (the vehicle senses them)
+    unknown: frozenset = frozenset()
 
     @property
     def goal(self):
         return self.path[-1]
+
+    @property
+    def known_obstacles(self) -> list:
+        """The obstacles uploaded as exclusion fences (all but the `known: false` ones)."""
+        return [o for i, o in enumerate(self.obstacles) if i not in self.unknown]
+
+    def is_known(self, i: int) -> bool:
+        return i not in self.unknown
 
     def waypoint_alt(self, i: int) -> float:
         a = self.path_alt[i] if i < len(self.path_alt) else None
@@ -152,10 +163,18 @@ def parse_scenario(data, name: str = "scenario", source: str = "") -> Scenario:
     if any(w[1] is not None or w[2] is not None for w in wps):
         s.path_alt = [w[1] for w in wps]
         s.path_speed = [w[2] for w in wps]
+    unknown = set()
     for i, o in enumerate(data.get("obstacles") or []):
         key = f"obstacles[{i}]"
+        if isinstance(o, dict) and "known" in o:
+            if not isinstance(o["known"], bool):
+                raise ScenarioError(f"{key}.known: expected true or false, got {o['known']!r}")
+            if not o["known"]:
+                unknown.add(i)
+            o = {k: v for k, v in o.items() if k != "known"}
         if not isinstance(o, dict) or len(o) != 1:
-            raise ScenarioError(f"{key}: expected 'polygon: [[x, y], ...]' or 'circle: {{center, radius}}'")
+            raise ScenarioError(f"{key}: expected 'polygon: [[x, y], ...]' or 'circle: {{center, radius}}'"
+                                " (and optionally known: false)")
         (kind, val), = o.items()
         if kind == "polygon":
             if not isinstance(val, list) or len(val) < 3:
@@ -172,6 +191,7 @@ def parse_scenario(data, name: str = "scenario", source: str = "") -> Scenario:
                                       _num(c["radius"], f"{key}.circle.radius", 0.0, lo_open=True)))
         else:
             raise ScenarioError(f"{key}: unknown obstacle type {kind!r}")
+    s.unknown = frozenset(unknown)
     if "wind" in data:
         w = _mapping(data["wind"], "wind", {"mean", "gust_std", "gust_tau"})
         s.wind_mean = _point(w.get("mean", [0, 0]), "wind.mean")
