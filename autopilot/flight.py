@@ -19,6 +19,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from .avoidance.obstacle_db import ObstacleDbConfig, SensedConfig, SensedObstacles
 from .avoidance.planner import DetourPlanner, PlannerConfig
 from .avoidance.safety import Behaviour, SafetyConfig, SafetyLayer
 from .avoidance.zones import SafetyZones
@@ -27,6 +28,7 @@ from .control.controller import ControlConfig, Controller, FuzzyRange
 from .guidance.ekf import CrossTrackEKF
 from .guidance.follower import FollowerConfig, LegFollower
 from .guidance.laws import make_law
+from .common.events import SensedReplan
 from .common.messages import COURSE, MOTORS_RUN, VELOCITY, BatteryState, ControlStatus, GuidanceStatus, \
     ImuSample, Measurement, NavStatus, Setpoint
 from .guidance.stage import Guidance, GuidanceConfig
@@ -56,6 +58,7 @@ class FlightStatus:
     safety_acting: bool         # the safety layer limited the demand within the last second
     battery: BatteryState | None  # the simulator's battery measurement, if it sends one
     imu: ImuSample | None       # the simulator's IMU sample, if it sends one
+    proximity: object = None    # the last proximity scan (common.messages.ProximityScan), if any
 
     @property
     def armed(self) -> bool:
@@ -127,6 +130,11 @@ class FlightStack:
         self.dr = DeadReckoning()    # flies on while the position stream is lost
         self._zones_key = None
         self._pver = -1
+        # sensed obstacles (issue 16): off until a proximity scan arrives
+        self.sensed = SensedObstacles()
+        self._sensing = False
+        self._sensed_in_safety = None
+        self._sp_range = Setpoint()
         self._push_params()
         self.set_fence(obstacles)
         self.nav.set_mission(mission)
@@ -159,7 +167,8 @@ class FlightStack:
             st = self._status = FlightStatus(
                 snapshot_of(nav), nav.m, nav.seq.completed, nav.cfg.takeoff_alt_m,
                 _copy(self.guidance.status), _copy(self.guidance.sp), _copy(self.control.status), self.pwm,
-                bool(self.obstacles), self.avoiding, self.safety_acting, self.battery, self.imu)
+                bool(self.obstacles), self.avoiding, self.safety_acting, self.battery, self.imu,
+                self.sensed.scan)
         return st
 
     # -- configuration ---------------------------------------------------------------------
@@ -174,6 +183,8 @@ class FlightStack:
         self.obstacles = list(obstacles)
         self.nav.set_fence_geometry(self.obstacles, self.inclusion)
         self.safety.set_obstacles(self.obstacles)   # the true outlines, not the zones
+        self.sensed.db.set_known(self.obstacles)    # returns on a fence are the fence's
+        self._sensed_in_safety = None
         self._zones_key = self._zones_params()
         margin, gap, fence_margin = self._zones_key
         zones = SafetyZones(self.obstacles, margin, gap, inclusion=self.inclusion, fence_margin_m=fence_margin) \
@@ -210,6 +221,15 @@ class FlightStack:
         """The simulator's raw IMU and air data (ImuSample), for telemetry."""
         self._status = self._nav_status = None
         self.imu = sample
+
+    def set_proximity(self, scan) -> None:
+        """A proximity scan (common.messages.ProximityScan, OBSTACLE_DISTANCE from the
+        simulator or any link), taken in at the next step; ignored with PRX1_TYPE 0."""
+        if self.p["PRX1_TYPE"] == 0 or scan is None:
+            return
+        self._status = None
+        self.sensed.add_scan(scan)
+        self._sensing = True
 
     def _planner_cfg(self) -> PlannerConfig:
         p = self.p
@@ -256,6 +276,12 @@ class FlightStack:
             hgt_climb_max_mps=max(p["WPNAV_SPEED_UP"] / 100.0, p["TKOFF_SPEED"]) + 1.0,
             hgt_descent_max_mps=max(p["WPNAV_SPEED_DN"] / 100.0, p["TKOFF_SPEED"], p["LAND_SPEED"] / 100.0) + 1.0,
             airframe=Airframe(p["VEH_MASS"], p["VEH_ARM_L"], p["VEH_CM"], p["VEH_KM"], p["VEH_UC_MAX"])))
+        self.sensed.configure(
+            ObstacleDbConfig(size=p["OA_DB_SIZE"], expire_s=float(p["OA_DB_EXPIRE"])),
+            SensedConfig(plan=p["OA_TYPE"] in (1, 3), safety=bool(p["AVOID_ENABLE"] & 2), rate_hz=p["AVD_RATE_HZ"],
+                         margin_m=p["AVD_MARGIN"], block_tol_m=p["AVD_CUT"] + p["AVD_HYST"],
+                         stop_margin_m=p["AVOID_MARGIN"], accel_mps2=p["AVOID_ACCEL_MAX"],
+                         reaction_s=1.0 / max(p["VEL_LAT_KP"], 0.5) + 0.3))
         if self._zones_key is not None and self._zones_key != self._zones_params():
             self.set_fence(self.obstacles)   # zones follow a live AVD_MARGIN / AVD_GAP / FENCE_MARGIN
         self._push_nav_params()              # last: it reads the other stages' configurations
@@ -298,13 +324,56 @@ class FlightStack:
             a = self.control.cfg.airframe
             self.dr.configure(a.mass_kg, a.km_N * a.uc_max)
         m = self.dr.update(m)        # (m itself when valid)
+        if self._sensing:
+            self._sensed_step(m)
         target = nav.step(m, self.guidance.status)
         sp = self.guidance.step(target, m, dt, nav.speed_mps, nav.yaw)
         if sp.motors == MOTORS_RUN:
+            if self._sensing:
+                sp = self._range_limit(sp, m)
             sp = self._safety_limit(sp, m)
         self.pwm = self.control.step(sp, m, dt)
         self.dr.set_thrust(self.pwm)
         return self.pwm
+
+    def _sensed_step(self, m) -> None:
+        """The obstacle database (avoidance/obstacle_db.py): the scan in; at the planning
+        rate its shapes to the safety layer, and when they block the route ahead the
+        leg planned again around fences and sensed obstacles (the same rejoin)."""
+        so = self.sensed
+        if not so.update(m.t, m.x, m.y, m.psi):
+            return
+        shapes = so.shapes
+        if shapes is not self._sensed_in_safety:
+            self._sensed_in_safety = shapes
+            self.safety.set_obstacles(self.obstacles + (list(shapes) if so.cfg.safety else []))
+        f = self.follower
+        if not (so.cfg.plan and f.active and f.path is not None and shapes):
+            return
+        pts = [(m.x, m.y)] + [(e.x1, e.y1) for e in f.path.elems[f.k:]]
+        d = so.blocked_at(pts, (id(f.path), f.k))
+        if d is not None:
+            margin, gap, fence_margin = self._zones_key
+            zones = SafetyZones(self.obstacles + list(shapes), margin, gap, inclusion=self.inclusion,
+                                fence_margin_m=fence_margin)
+            f.set_planner(DetourPlanner(zones, self._planner_cfg()))
+            so.replans += 1
+            f.events.append(SensedReplan(len(shapes), d))
+
+    def _range_limit(self, sp, m):
+        """A course no faster than the vehicle can stop from within the range its sensor
+        sees clear along it (less AVOID_MARGIN); sp itself when that is not less."""
+        if sp.horizontal != COURSE:
+            return sp
+        cap = self.sensed.speed_cap(m.t, sp.course_rad, m.psi)
+        if sp.speed_mps <= cap:
+            return sp
+        out = self._sp_range
+        for name in Setpoint.__slots__:
+            setattr(out, name, getattr(sp, name))
+        out.speed_mps = cap
+        out.accel_fwd_mps2 = 0.0
+        return out
 
     def _safety_limit(self, sp, m):
         """The horizontal demand (a course and speed, or a velocity) through the safety

@@ -407,6 +407,19 @@ _AC_SPECS += [
     _ac("COMPASS_DEV_ID2", 0, "INT32", "second compass device id; read-only", readonly=True),
     _ac("COMPASS_DEV_ID3", 0, "INT32", "third compass device id; read-only", readonly=True),
     _ac("BATT_MONITOR", 4, "INT8", "battery monitor type (4 analog voltage and current)" + _STORED, 0, 30),
+    # proximity and the obstacle database (issue 16; AP_Proximity, AP_OADatabase). uqh's
+    # defaults differ from ArduCopter's (0, 0): the proximity data comes by MAVLink
+    # (OBSTACLE_DISTANCE from the simulator or a companion) and the planner uses it
+    _ac("PRX1_TYPE", 2, "INT8", "proximity sensor: 0 none (OBSTACLE_DISTANCE ignored), 2 MAVLink (the "
+        "simulator's rangefinder or a companion computer); other ArduCopter types are taken as 2", 0, 20,
+        acts=True),
+    _ac("OA_TYPE", 3, "INT8", "path planning around sensed obstacles: 0 disabled (sensed obstacles reach the "
+        "safety layer only), 1 BendyRuler, 2 Dijkstra (fences only), 3 both; uqh's visibility graph serves "
+        "1 and 3 (fences and sensed), 0 and 2 (fences only)", 0, 3, acts=True),
+    _ac("OA_DB_SIZE", 100, "INT16", "obstacle database: the most points it keeps (0: no database)", 0, 10000,
+        safe=(0, 10000), acts=True),
+    _ac("OA_DB_EXPIRE", 10, "INT8", "obstacle database: a point is forgotten this long after it was last seen (s)",
+        0, 127, safe=(1, 127), acts=True),
 ]
 
 # ArduCopter's parameters that uqh already served (above) and that act: their MAVLink

@@ -109,6 +109,19 @@ class SafePointUsed(Event):
 
 
 @dataclass(frozen=True, slots=True)
+class SensedReplan(Event):
+    """A sensed obstacle (the obstacle database, issue 16) blocks the route ahead: the
+    leg is planned again around it, `distance_m` ahead of the vehicle."""
+    shapes: int            # the database's shapes the new plan avoids
+    distance_m: float      # from the vehicle to where the route was blocked (m)
+    severity = Severity.NOTICE
+
+    @property
+    def text(self) -> str:
+        return f"sensed obstacle {self.distance_m:.0f} m ahead: re-planning ({self.shapes} sensed)"
+
+
+@dataclass(frozen=True, slots=True)
 class AvoidanceEngaged(Event):
     """A detour around `obstacle` (0-based), or across a corridor too narrow to fly
     (`narrow_gap`), on `side` (+1 left, -1 right), with `vertices` route corners.

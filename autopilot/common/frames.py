@@ -187,3 +187,11 @@ def isa_temperature_c(alt_amsl_m: float) -> float:
 def isa_altitude_m(pressure_pa: float) -> float:
     """The pressure altitude (AMSL m) of a static pressure (inverse of isa_pressure_pa)."""
     return (1.0 - (pressure_pa / ISA_P0_PA) ** (1.0 / 5.25588)) / 2.25577e-5
+
+
+def sector_bearing_enu(angle_deg: float, psi_enu: float, body_frd: bool = True) -> float:
+    """A proximity sector's angle (OBSTACLE_DISTANCE: degrees, positive clockwise; from
+    the nose in MAV_FRAME_BODY_FRD, from north otherwise) -> its bearing in ENU (rad,
+    counter-clockwise from east). psi_enu: the vehicle's heading (Eq. 1)."""
+    a = math.radians(angle_deg)
+    return wrap_pi(psi_enu - a) if body_frd else wrap_pi(0.5 * math.pi - a)

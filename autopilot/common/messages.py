@@ -66,6 +66,20 @@ class ImuSample:
         self.temperature_c = temperature_c
 
 
+@dataclass(frozen=True, slots=True)
+class ProximityScan:
+    """One horizontal proximity scan (OBSTACLE_DISTANCE, from the simulator's rangefinder
+    or a companion computer): per sector its angle (degrees, positive clockwise, from the
+    nose when body_frd, else from north) and range (m; inf: clear to max_m, NaN: no
+    reading). t: sim time (s) it was received."""
+    t: float
+    angles_deg: tuple
+    ranges_m: tuple
+    min_m: float
+    max_m: float
+    body_frd: bool = True
+
+
 # -- navigation -> guidance: what to fly now ------------------------------------------
 class NavTarget:
     """Base of the navigator's targets; guidance tells a new target by identity."""

@@ -36,6 +36,14 @@ class VehicleParams:
     motor_eff: float = 0.75
     avionics_w: float = 5.0
     air_density_kgpm3: float = 1.225
+    # the horizontal scanning rangefinder (uqh_sitl/world/rangefinder.py, issue 16)
+    prx_range_m: float = 30.0
+    prx_rate_hz: float = 10.0
+    prx_sectors: int = 72
+    prx_increment_deg: float = 5.0
+    prx_min_m: float = 0.2
+    prx_noise_m: float = 0.05
+    prx_dropout: float = 0.01
 
     @property
     def hover_uc(self) -> float:

@@ -41,3 +41,8 @@ class RunResult:
     battery: object = None          # the simulated pack at the end (uqh_sitl.model.battery.Battery)
     rejected_steps: int = 0         # sensor steps the flight stack refused (values out of range)
     predicted_steps: int = 0        # steps flown without a position (pos_valid False)
+    # the rangefinder and the obstacle database (issue 16), when the rangefinder ran
+    sensed: bool = False
+    sensed_replans: int = 0         # re-plans a sensed obstacle on the route caused
+    sensed_points: list = field(default_factory=list)   # the database's points at the end (ENU)
+    sensed_shapes: list = field(default_factory=list)   # its shapes then (Polygon / Circle)

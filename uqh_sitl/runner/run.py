@@ -28,6 +28,7 @@ from ..model.plant import Plant
 from ..model.vehicle import VehicleParams, load_vehicle
 from ..scenarios.scenario import Scenario
 from ..world.obstacles import World
+from ..world.rangefinder import Rangefinder, senses
 from ..world.sensors import Wind
 from .result import RunResult
 from .simstep import LINK_INTERPRETED, LINK_OK, SimSensors, exchange_period_us, link_kernel
@@ -36,11 +37,14 @@ from .simstep import LINK_INTERPRETED, LINK_OK, SimSensors, exchange_period_us, 
 def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
                  vehicle: VehicleParams | None = None, physics_hz: float = 1000.0,
                  exchange_hz: float = 250.0, log_hz: float = 50.0,
-                 stop_on_no_path: bool = True, imu_every_step: bool = False) -> RunResult:
+                 stop_on_no_path: bool = True, imu_every_step: bool = False,
+                 proximity: bool | None = None) -> RunResult:
     """One flight in one process (docs/contract.md §2). imu_every_step: hand the flight
     stack the IMU at every step as the simulator port does; by default only where the
     flight uses it (the steps without a position), which is the same flight for ~10 %
-    less time per step (tests/test_simlink.py checks both against the link)."""
+    less time per step (tests/test_simlink.py checks both against the link). proximity:
+    simulate the rangefinder (OBSTACLE_DISTANCE, uqh_sitl/world/rangefinder.py); None:
+    when the scenario holds an obstacle with known: false."""
     vehicle = vehicle or load_vehicle()
     params = params or make_params()
     if scn.speed:
@@ -51,6 +55,8 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
     sim = SimSensors.for_scenario(scn, vehicle, dt_us, seed)
     wind = Wind(scn.wind_mean, scn.gust_std, scn.gust_tau, seed)
     world = World(scn.obstacles, body_radius_m=vehicle.L_m)
+    sensing = senses(scn) if proximity is None else proximity
+    rf = Rangefinder.for_vehicle(vehicle, scn.obstacles, seed) if sensing else None
     # mission and fence pass through the MAVLink items, as over the link
     origin = GeoOrigin(*scn.home)
     fs = flight_stack(params, obstacles_fence_items(scn.known_obstacles, origin), scenario_mission_items(scn, origin), origin)
@@ -94,6 +100,9 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
     # IMU first, a rejected step answered with the last commands.
     k = 0
     for k in range(-1, n_max):
+        if rf is not None and k >= 0 and rf.due(k * dt_us):
+            # the scan goes with this step's sensor datagram, as the simulator sends it
+            fs.set_proximity(rf.wire_scan(k * dt_us, sv[0], sv[1], sv[8]))
         if k != 0:
             ks = k if k > 0 else 0
             t_us = ks * dt_us
@@ -196,4 +205,9 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
     res.rejected_steps = decoder.rejected
     res.predicted_steps = decoder.predicted
     res.sim_time_s = k * dt
+    if rf is not None:
+        so = fs.sensed
+        res.sensed, res.sensed_replans = True, so.replans
+        res.sensed_points = [tuple(p) for p in so.db.history]
+        res.sensed_shapes = list(so.shapes)
     return res

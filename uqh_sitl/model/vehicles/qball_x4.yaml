@@ -26,3 +26,12 @@ rotor_fm: 0.6              # rotor figure of merit [decision]
 motor_eff: 0.75            # motor and ESC efficiency [decision]
 avionics_w: 5.0            # computer, radio, sensors [decision]
 air_density_kgpm3: 1.225   # ISA sea level
+# Horizontal scanning rangefinder (issue 16): simulated when the scenario holds an
+# obstacle with known: false; sent as OBSTACLE_DISTANCE (72 sectors, body frame) [decision]
+prx_range_m: 30.0          # range; beyond it a sector reads "no obstacle"
+prx_rate_hz: 10.0          # scans per second of sim time
+prx_sectors: 72
+prx_increment_deg: 5.0
+prx_min_m: 0.2
+prx_noise_m: 0.05          # 1-sigma range noise, seeded
+prx_dropout: 0.01          # probability that a sector has no reading, seeded

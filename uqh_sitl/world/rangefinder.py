@@ -1,0 +1,127 @@
+"""A simulated horizontal scanning rangefinder (issue 16): `sectors` rays of
+`increment_deg` around the vehicle, the first from the nose, clockwise (the body-frame
+layout of MAVLink's OBSTACLE_DISTANCE), cast against the world's true obstacles at the
+vehicle's position and heading (the scan plane is held level, as on a gimbal).
+
+The ray-cast is vectorised: rays x polygon edges in one numpy expression (ray against
+segment, by cross products) and rays x circles analytically (the nearer root of the
+quadratic); the obstacles within range are picked first by their bounding boxes.
+Noise (Gaussian, noise_m 1-sigma) and drop-outs (a sector without a reading, with
+probability dropout) come from their own seeded generator, so the other sensors'
+random streams are the same with or without the rangefinder.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from autopilot.common.frames import sector_bearing_enu
+from autopilot.common.geometry import Circle
+from autopilot.mavlink.proximity import obstacle_distance_fields, scan_from_fields, wire_obstacle_distance
+
+
+class Rangefinder:
+    def __init__(self, obstacles, range_m: float = 30.0, rate_hz: float = 10.0, sectors: int = 72,
+                 increment_deg: float = 5.0, min_m: float = 0.2, noise_m: float = 0.0, dropout: float = 0.0,
+                 seed: int = 0):
+        if not (range_m > 0 and rate_hz > 0 and 0 < sectors <= 72 and increment_deg > 0):
+            raise ValueError(f"rangefinder: range {range_m} m, rate {rate_hz} Hz, {sectors} sectors of "
+                             f"{increment_deg} deg: each must be > 0 (at most 72 sectors)")
+        self.range_m = float(range_m)
+        self.rate_hz = float(rate_hz)
+        self.period_us = int(round(1e6 / rate_hz))
+        self.min_m = float(min_m)
+        self.noise_m = float(noise_m)
+        self.dropout = float(dropout)
+        self.increment_deg = float(increment_deg)
+        self.angles_deg = np.arange(sectors) * float(increment_deg)
+        self._rng = np.random.default_rng([int(seed), 16])
+        polys = [o for o in obstacles if not isinstance(o, Circle)]
+        circles = [o for o in obstacles if isinstance(o, Circle)]
+        edges = [np.hstack([v, np.roll(v, -1, axis=0)]) for v in (np.asarray(p.vertices, dtype=float) for p in polys)]
+        self._edges = np.vstack(edges) if edges else np.zeros((0, 4))
+        self._ebox = np.column_stack([np.minimum(self._edges[:, 0], self._edges[:, 2]),
+                                      np.minimum(self._edges[:, 1], self._edges[:, 3]),
+                                      np.maximum(self._edges[:, 0], self._edges[:, 2]),
+                                      np.maximum(self._edges[:, 1], self._edges[:, 3])])
+        self._circ = np.array([[c.center[0], c.center[1], c.radius] for c in circles], dtype=float).reshape(-1, 3)
+        self._next_us = 0
+
+    @classmethod
+    def for_vehicle(cls, vehicle, obstacles, seed: int = 0) -> "Rangefinder":
+        """The rangefinder of the vehicle file (prx_*), seeing these obstacles."""
+        return cls(obstacles, vehicle.prx_range_m, vehicle.prx_rate_hz, vehicle.prx_sectors,
+                   vehicle.prx_increment_deg, vehicle.prx_min_m, vehicle.prx_noise_m, vehicle.prx_dropout, seed)
+
+    def due(self, t_us: int) -> bool:
+        """A scan is taken at t_us (every period_us of sim time, from 0)."""
+        if t_us >= self._next_us:
+            self._next_us = (t_us // self.period_us + 1) * self.period_us
+            return True
+        return False
+
+    def cast(self, x: float, y: float, psi: float) -> np.ndarray:
+        """True range of each sector (m; inf: nothing within range_m), noise-free."""
+        R = self.range_m
+        th = np.array([sector_bearing_enu(a, psi) for a in self.angles_deg.tolist()])
+        dx, dy = np.cos(th), np.sin(th)
+        best = np.full(len(th), np.inf)
+        E = self._edges
+        if len(E):
+            b = self._ebox
+            near = (b[:, 0] <= x + R) & (b[:, 2] >= x - R) & (b[:, 1] <= y + R) & (b[:, 3] >= y - R)
+            if near.any():
+                e = E[near]
+                ax, ay = e[:, 0] - x, e[:, 1] - y          # edge start, from the vehicle
+                ex, ey = e[:, 2] - e[:, 0], e[:, 3] - e[:, 1]
+                den = dx[:, None] * ey[None] - dy[:, None] * ex[None]      # d x e
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    t = (ax * ey - ay * ex)[None] / den                      # (a x e) / (d x e)
+                    s = (ax[None] * dy[:, None] - ay[None] * dx[:, None]) / den   # (a x d) / (d x e)
+                ok = (den != 0.0) & (t >= 0.0) & (s >= 0.0) & (s <= 1.0)
+                best = np.minimum(best, np.where(ok, t, np.inf).min(axis=1))
+        C = self._circ
+        if len(C):
+            fx, fy = x - C[:, 0], y - C[:, 1]
+            near = np.hypot(fx, fy) - C[:, 2] <= R
+            if near.any():
+                fx, fy, r = fx[near], fy[near], C[near, 2]
+                bq = dx[:, None] * fx[None] + dy[:, None] * fy[None]        # d . f
+                cq = (fx * fx + fy * fy - r * r)[None]
+                disc = bq * bq - cq
+                with np.errstate(invalid="ignore"):
+                    sq = np.sqrt(disc)
+                t = np.where(cq < 0.0, 0.0, -bq - sq)        # inside a circle: touching
+                ok = (disc >= 0.0) & (t >= 0.0)
+                best = np.minimum(best, np.where(ok, t, np.inf).min(axis=1))
+        best[best > R] = np.inf
+        return best
+
+    def scan(self, x: float, y: float, psi: float) -> list:
+        """The ranges a scan reports (m): noise on each return, drop-outs as NaN, inf
+        where nothing is within range."""
+        r = self.cast(x, y, psi)
+        n = len(r)
+        if self.noise_m > 0.0:
+            hit = np.isfinite(r)
+            r = np.where(hit, np.maximum(r + self._rng.normal(0.0, self.noise_m, n), self.min_m), r)
+        if self.dropout > 0.0:
+            r = np.where(self._rng.random(n) < self.dropout, np.nan, r)
+        return r.tolist()
+
+    def message_fields(self, t_us: int, x: float, y: float, psi: float) -> tuple:
+        """A scan as OBSTACLE_DISTANCE's fields (pymavlink's encode order), body FRD."""
+        return obstacle_distance_fields(t_us, self.scan(x, y, psi), self.min_m, self.range_m, self.increment_deg)
+
+    def wire_scan(self, t_us: int, x: float, y: float, psi: float):
+        """A scan as the autopilot decodes it from the wire (`uqh-sitl run`): the
+        message's fields, float32 where the wire is, through the autopilot's decoder."""
+        f = wire_obstacle_distance(self.message_fields(t_us, x, y, psi))
+        return scan_from_fields(t_us / 1e6, *f[2:])
+
+
+def senses(scn) -> bool:
+    """The simulator runs the rangefinder for this scenario: it holds an obstacle the
+    autopilot is not told about (a scenario with everything known flies as before)."""
+    return bool(getattr(scn, "unknown", ()))
