@@ -419,7 +419,7 @@ _AC_SPECS += [
     _ac("OA_DB_SIZE", 100, "INT16", "obstacle database: the most points it keeps (0: no database)", 0, 10000,
         safe=(0, 10000), acts=True),
     _ac("OA_DB_EXPIRE", 10, "INT8", "obstacle database: a point is forgotten this long after it was last seen (s)",
-        0, 127, safe=(1, 127), acts=True),
+        0, 127, safe=(0, 127), acts=True),
 ]
 
 # ArduCopter's parameters that uqh already served (above) and that act: their MAVLink

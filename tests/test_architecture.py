@@ -163,7 +163,8 @@ ENDPOINT_DIR = ROOT / "autopilot" / "endpoint"
 # (simport.py steps it and reads `armed` and the outputs every step, which a status
 # every step would cost)
 FLIGHT_PUBLIC = {"status", "nav_status", "commands", "set_mission", "set_fence", "set_rally", "take_events", "has_events", "p",
-                 "step", "set_battery", "set_imu", "armed", "pwm", "imu"}
+                 "step", "set_battery", "set_imu", "armed", "pwm", "imu",
+                 "set_proximity"}
 # the stack's inner parts: never named in the endpoint, however reached
 INNER_PARTS = {"follower", "ekf", "failsafes", "ctx", "planner", "navigator", "dr"}
 

@@ -195,3 +195,9 @@ def sector_bearing_enu(angle_deg: float, psi_enu: float, body_frd: bool = True) 
     counter-clockwise from east). psi_enu: the vehicle's heading (Eq. 1)."""
     a = math.radians(angle_deg)
     return wrap_pi(psi_enu - a) if body_frd else wrap_pi(0.5 * math.pi - a)
+
+
+def bearing_enu_to_frd_deg(bearing_enu: float, psi_enu: float) -> float:
+    """An ENU bearing (rad) -> its angle from the nose, clockwise (degrees, 0..360): the
+    inverse of sector_bearing_enu in the body frame."""
+    return math.degrees(psi_enu - bearing_enu) % 360.0

@@ -13,6 +13,7 @@ import math
 from ..common.events import Severity, StatusText
 from ..mavlink.dialect import mav
 from ..mavlink.modes import MODE_OF
+from ..mavlink.proximity import scan_from_message
 from .commands import HANDLERS, ack, run_command
 from .guided import handle_global, handle_local
 from .validate import check_command, check_mission_item, check_position_target
@@ -121,6 +122,14 @@ def _set_gps_global_origin(vs, m, link, peer, now):
     return []
 
 
+def _obstacle_distance(vs, m, link, peer, now):
+    """OBSTACLE_DISTANCE from a companion computer (or any link): the same proximity scan
+    as the simulator's rangefinder sends (mavlink/proximity.py), at the sim time now."""
+    meas = vs.flight.status().meas
+    vs.flight.set_proximity(scan_from_message(m, meas.t if meas is not None else 0.0))
+    return []
+
+
 MESSAGE_HANDLERS = {
     "HEARTBEAT": _heartbeat,
     "COMMAND_LONG": _command,
@@ -136,6 +145,7 @@ MESSAGE_HANDLERS = {
     "TIMESYNC": _timesync,
     "REQUEST_DATA_STREAM": _request_data_stream,
     "SET_GPS_GLOBAL_ORIGIN": _set_gps_global_origin,
+    "OBSTACLE_DISTANCE": _obstacle_distance,
 }
 # the protocols that take every message type of their prefix (MISSION_COUNT, _REQUEST_INT, ...)
 PREFIX_HANDLERS = (("MISSION_", _mission), ("PARAM_", _param))

@@ -46,6 +46,10 @@ UNGROUPED_RATES = {
     M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 0.0,
     M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 0.0,
     M.MAVLINK_MSG_ID_SCALED_IMU: 0.0,
+    # the proximity sensor (issue 16; endpoint/proximity_messages.py), while it sends scans:
+    # DISTANCE_SENSOR one 45-degree sector per message (each sector at 1 Hz)
+    M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE: 2.0,
+    M.MAVLINK_MSG_ID_DISTANCE_SENSOR: 8.0,
 }
 # the default rate of each streamed message with the default SRn_* values (the contract)
 DEFAULT_RATES = {**{mid: float(GROUP_DEFAULT_HZ[g]) for mid, g in GROUP_OF.items()},

@@ -17,6 +17,7 @@ actuator datagram that answers it out.
 """
 from __future__ import annotations
 
+from ..mavlink.proximity import scan_from_message
 from ..mavlink.simlink import ID_BATT, FastCodec, StepDecoder, by_id, step_time_us
 
 SIM = "sim"          # the peer name when the caller has no addresses (tests)
@@ -68,10 +69,7 @@ class SimPort:
                 self._new_timeline()
             self.peer = peer
         self._heard = now
-        if rest:
-            for msg in self.parse_other(rest):
-                if msg.get_type() == "GPS_GLOBAL_ORIGIN":
-                    self.server.set_origin(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+        prx = self._others(rest) if rest else None
         if t_us is None:
             if fast:
                 self.stats["incomplete"] += 1
@@ -87,6 +85,8 @@ class SimPort:
             self.stats["repeats"] += 1
             return self.codec.actuators(t_us, self._last_pwm, self.flight.armed)
         self._older = 0
+        if prx is not None:
+            self.flight.set_proximity(scan_from_message(prx, t_us / 1e6))
         m, imu, batt = self.decoder.step(t_us, msgs)
         if batt is not None:
             self.flight.set_battery(batt)
@@ -106,6 +106,17 @@ class SimPort:
         if not m.pos_valid:
             self.stats["predicted"] += 1
         return self.codec.actuators(t_us, self._last_pwm, self.flight.armed)
+
+    def _others(self, rest: bytes):
+        """The datagram's other messages: the origin set; -> its OBSTACLE_DISTANCE (the
+        simulator's rangefinder, taken with the step it came with) or None."""
+        prx = None
+        for msg in self.parse_other(rest):
+            if msg.get_type() == "GPS_GLOBAL_ORIGIN":
+                self.server.set_origin(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+            elif msg.get_type() == "OBSTACLE_DISTANCE":
+                prx = msg
+        return prx
 
     def _new_timeline(self) -> None:
         self.stats["restarts"] += self._last_t is not None

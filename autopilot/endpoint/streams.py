@@ -23,6 +23,7 @@ from ..mavlink.wire import clamp_int
 from .fields import I16, U16, U32, MessageBuilder, _att, _deg7, _f, _i, _latlon, _round, _yaw
 from .fields import euler_rates_to_body, euler_to_quat, isa_pressure_pa  # noqa: F401 (re-exported: their old home)
 from .inertial_messages import InertialMessages
+from .proximity_messages import ProximityMessages
 from .rates import (DATA_STREAM_GROUP, DEFAULT_RATES, GROUP_DEFAULT_HZ, GROUP_OF, GROUPS, SR_LINKS,  # noqa: F401 (re-exported)
                     UNGROUPED_RATES, LinkRates, StreamSchedule)
 from .target_messages import TargetMessages
@@ -60,7 +61,7 @@ class Streams(MessageBuilder):
         self.inertial = InertialMessages(vs)
         self.targets = TargetMessages(vs)
         self.errors: dict[int, int] = {}  # builder failures per message id
-        i, tg = self.inertial, self.targets
+        i, tg, px = self.inertial, self.targets, ProximityMessages(vs)
         self._builders = {
             M.MAVLINK_MSG_ID_HEARTBEAT: self.heartbeat,
             M.MAVLINK_MSG_ID_SYS_STATUS: self.sys_status,
@@ -88,6 +89,8 @@ class Streams(MessageBuilder):
             M.MAVLINK_MSG_ID_RAW_IMU: i.raw_imu,
             M.MAVLINK_MSG_ID_SCALED_IMU: i.scaled_imu,
             M.MAVLINK_MSG_ID_SCALED_PRESSURE: i.scaled_pressure,
+            M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE: px.obstacle_distance,
+            M.MAVLINK_MSG_ID_DISTANCE_SENSOR: px.distance_sensor,
         }
         self.streamable = [mid for mid in self._builders
                            if mid not in (M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)]

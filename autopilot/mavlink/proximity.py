@@ -92,6 +92,6 @@ def scan_from_message(msg, t_s: float) -> ProximityScan | None:
         return None
 
 
-def encode(mavobj, fields: tuple):
+def encode(fields: tuple):
     """The pymavlink message of obstacle_distance_fields (to pack or send)."""
-    return mavobj.obstacle_distance_encode(*fields)
+    return mav.MAVLink_obstacle_distance_message(*fields)

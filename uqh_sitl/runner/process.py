@@ -24,11 +24,13 @@ from autopilot.common.cli import EXIT_NOT_REACHED, EXIT_OK, OneLineParser
 from autopilot.mavlink.dialect import mav
 from autopilot.mavlink.simlink import ARMED, ID_ACT, FastCodec, PackCounter, lockstep_core
 from autopilot.mavlink.links import LinkError, UdpLink
+from autopilot.mavlink.proximity import encode
 
 from ..model.plant import Impact, Plant
 from ..model.vehicle import load_vehicle
 from ..scenarios.scenario import DEFAULT_HOME, ScenarioError, load_scenario
 from ..world.obstacles import World
+from ..world.rangefinder import Rangefinder, senses
 from ..world.sensors import Wind
 from .simstep import SimSensors, exchange_period_us
 
@@ -131,6 +133,10 @@ class Simulator:
             self.sim = SimSensors(self.vehicle, self.dt_us, seed=args.seed, home_alt_m=home[2], **over)
         self.wind = Wind(scn.wind_mean, scn.gust_std, scn.gust_tau, args.seed) if scn else Wind()
         self.world = World(scn.obstacles if scn else [], self.vehicle.L_m)
+        # the rangefinder (OBSTACLE_DISTANCE with the sensor steps) when the world holds
+        # an obstacle the autopilot is not told about
+        self.rangefinder = Rangefinder.for_vehicle(self.vehicle, scn.obstacles, args.seed) \
+            if scn is not None and senses(scn) else None
         self.home = home
         self.link = UdpLink(args.autopilot, SIM_SYSID, 1)
         self.sock = self.link.sock
@@ -164,7 +170,12 @@ class Simulator:
 
     # -- datagrams -----------------------------------------------------------------------
     def _sensor_datagram(self, k):
-        return b"".join([self.codec.frame(i, *f) for i, f in self.sim.step(self.plant, k)])
+        out = b"".join([self.codec.frame(i, *f) for i, f in self.sim.step(self.plant, k)])
+        rf = self.rangefinder
+        if rf is not None and rf.due(k * self.dt_us):
+            s = self.plant.s
+            out += self.link.pack(encode(rf.message_fields(k * self.dt_us, s[0], s[1], s[8])))
+        return out
 
     def _extras(self):
         lat, lon, alt = self.home

@@ -100,9 +100,10 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
     # IMU first, a rejected step answered with the last commands.
     k = 0
     for k in range(-1, n_max):
-        if rf is not None and k >= 0 and rf.due(k * dt_us):
+        if rf is not None and k != 0 and rf.due(max(k, 0) * dt_us):
             # the scan goes with this step's sensor datagram, as the simulator sends it
-            fs.set_proximity(rf.wire_scan(k * dt_us, sv[0], sv[1], sv[8]))
+            # (step 0's is flown at k = -1, see above)
+            fs.set_proximity(rf.wire_scan(max(k, 0) * dt_us, sv[0], sv[1], sv[8]))
         if k != 0:
             ks = k if k > 0 else 0
             t_us = ks * dt_us
