@@ -71,3 +71,275 @@ def test_the_judge_counts_a_collision_with_an_unknown_obstacle():
     # the same track with the wall known: the same verdict (the judge uses every obstacle)
     v2 = judge(_scn(obstacles=[{"polygon": WALL}]), xs, ys, t=t)
     assert v2.collided and v2.collision_t_s == v.collision_t_s
+
+
+# -- 2. the rangefinder's ray-cast against the geometry ------------------------------------------
+from autopilot.common.messages import ProximityScan  # noqa: E402
+from autopilot.mavlink.dialect import mav  # noqa: E402
+from autopilot.mavlink.proximity import (UNKNOWN_CM, encode, obstacle_distance_fields, scan_from_fields,  # noqa: E402
+                                         scan_from_message, wire_obstacle_distance)
+from uqh_sitl.world.rangefinder import Rangefinder  # noqa: E402
+
+
+def test_the_ray_cast_hits_a_wall_at_the_distance_geometry_gives():
+    # a wall x = 10 in front (east, heading 0); sector i is i * 5 deg clockwise from the nose
+    rf = Rangefinder([Polygon(((10, -50), (11, -50), (11, 50), (10, 50)))], range_m=30.0)
+    r = rf.cast(0.0, 0.0, 0.0)
+    assert r[0] == pytest.approx(10.0, abs=1e-9)
+    for i in (1, 6, 12, 66, 71):                       # 5, 30, 60 deg right; 30, 5 deg left
+        a = math.radians(rf.angles_deg[i])
+        assert r[i] == pytest.approx(10.0 / math.cos(a), abs=1e-9)
+    # 70.5 deg and beyond: 10 / cos > 30 m, out of range; behind: nothing
+    assert all(math.isinf(r[i]) for i in range(15, 58))
+    assert r[14] == pytest.approx(10.0 / math.cos(math.radians(70.0)), abs=1e-9)   # 29.2 m
+
+
+def test_the_ray_cast_turns_with_the_heading_and_sees_circles_analytically():
+    rf = Rangefinder([Circle((0.0, 20.0), 5.0)], range_m=30.0)
+    # nose north (psi = pi/2): the circle dead ahead at 20 - 5 = 15 m
+    r = rf.cast(0.0, 0.0, math.pi / 2)
+    assert r[0] == pytest.approx(15.0, abs=1e-9)
+    # 10 deg right of the nose: the nearer root of |p + t d - c| = R
+    a = math.radians(10.0)
+    t = 20 * math.cos(a) - math.sqrt(25 - (20 * math.sin(a)) ** 2)
+    assert r[2] == pytest.approx(t, abs=1e-9)
+    # nose east: the circle is 90 deg left (sector 54 = 270 deg clockwise)
+    r = rf.cast(0.0, 0.0, 0.0)
+    assert r[54] == pytest.approx(15.0, abs=1e-9) and math.isinf(r[0]) and math.isinf(r[18])
+    # tangent at asin(5/20) = 14.48 deg: 15 deg misses
+    assert math.isinf(rf.cast(0.0, 0.0, math.pi / 2)[3]) and np.isfinite(r[54 - 2])
+
+
+def test_noise_and_dropouts_are_seeded_and_bounded():
+    obs = [Polygon(((10, -50), (11, -50), (11, 50), (10, 50)))]
+    a = Rangefinder(obs, noise_m=0.1, dropout=0.2, seed=3).scan(0, 0, 0)
+    b = Rangefinder(obs, noise_m=0.1, dropout=0.2, seed=3).scan(0, 0, 0)
+    c = Rangefinder(obs, noise_m=0.1, dropout=0.2, seed=4).scan(0, 0, 0)
+    assert np.array_equal(a, b, equal_nan=True) and not np.array_equal(a, c, equal_nan=True)
+    drops = sum(x != x for x in a)
+    assert 3 <= drops <= 30                                              # ~20 % of 72
+    hits = [x for x in a[:5] if x == x]
+    assert hits and all(abs(x - 10.0 / math.cos(math.radians(5 * i))) < 0.5 for i, x in enumerate(a[:5]) if x == x)
+
+
+def test_obstacle_distance_fields_follow_the_spec_and_decode_back():
+    ranges = [10.0, math.inf, math.nan, 0.05, 29.999] + [math.inf] * 67
+    f = obstacle_distance_fields(123456, ranges, 0.2, 30.0, 5.0)
+    t_us, stype, d, inc, dmin, dmax, inc_f, off, frame = f
+    assert (t_us, inc, dmin, dmax, inc_f, off, frame) == (123456, 5, 20, 3000, 5.0, 0.0, mav.MAV_FRAME_BODY_FRD)
+    assert d[:5] == [1000, 3001, UNKNOWN_CM, 20, 3000] and len(d) == 72
+    msg = encode(f)                                    # the real pymavlink message, packed and parsed
+    m2 = mav.MAVLink(None)
+    m2.robust_parsing = True
+    got = m2.parse_buffer(msg.pack(mav.MAVLink(None, srcSystem=1, srcComponent=1)))[0]
+    sc = scan_from_message(got, 0.1234)
+    assert sc == scan_from_fields(0.1234, *wire_obstacle_distance(f)[2:])
+    assert sc.body_frd and sc.max_m == 30.0 and sc.angles_deg[:3] == (0.0, 5.0, 10.0)
+    assert sc.ranges_m[0] == 10.0 and math.isinf(sc.ranges_m[1]) and math.isnan(sc.ranges_m[2])
+    assert sc.ranges_m[3] == 0.2 and sc.ranges_m[4] == 30.0
+    # an earth-frame stream (frame 0, as many companions send it) and a useless one
+    assert not scan_from_fields(0, d, 5, 20, 3000, 0.0, 0.0, 0).body_frd
+    assert scan_from_fields(0, d, 0, 20, 3000, 0.0, 0.0, 12) is None          # no increment
+    assert scan_from_fields(0, d, 5, 20, 3000, 5.0, 0.0, mav.MAV_FRAME_BODY_NED) is None
+
+
+# -- 3. the obstacle database ------------------------------------------------------------------------
+from autopilot.avoidance.obstacle_db import ObstacleDatabase, ObstacleDbConfig  # noqa: E402
+
+
+def _scan(ranges, t=0.0, inc=5.0):
+    return ProximityScan(t, tuple(i * inc for i in range(len(ranges))), tuple(ranges), 0.2, 30.0)
+
+
+def test_database_points_are_where_the_returns_are_and_expire():
+    db = ObstacleDatabase(ObstacleDbConfig(size=100, expire_s=10.0))
+    r = [math.inf] * 72
+    r[0], r[18] = 10.0, 5.0                  # ahead and 90 deg right of a nose pointing north
+    assert db.add_scan(0.0, 1.0, 2.0, math.pi / 2, _scan(r)) == 2
+    P = db.points(0.0)
+    assert sorted(map(tuple, np.round(P, 9).tolist())) == [(1.0, 12.0), (6.0, 2.0)]
+    assert len(db.points(9.9)) == 2 and len(db.points(10.0)) == 0      # OA_DB_EXPIRE
+    # seen again within merge_m: refreshed, not added
+    assert db.add_scan(9.0, 1.0, 2.0, math.pi / 2, _scan(r)) == 0
+    assert len(db) == 2 and len(db.points(18.9)) == 2
+
+
+def test_database_size_keeps_the_nearest_points():
+    db = ObstacleDatabase(ObstacleDbConfig(size=4))
+    far = [math.inf] * 72
+    for i in range(0, 40, 8):
+        far[i] = 25.0                          # five returns at 25 m
+    db.add_scan(0.0, 0.0, 0.0, 0.0, _scan(far))
+    assert len(db) == 4
+    near = list(far)                           # the same returns, and two nearer ones:
+    near[60], near[66] = 3.0, 4.0             # they replace the farthest
+    db.add_scan(0.1, 0.0, 0.0, 0.0, _scan(near))
+    d = sorted(np.hypot(*db.points(0.1).T).round(6).tolist())
+    assert len(db) == 4 and d == [3.0, 4.0, 25.0, 25.0]
+
+
+def test_a_ray_through_a_stored_point_clears_it():
+    db = ObstacleDatabase()
+    r = [math.inf] * 72
+    r[0] = 10.0
+    db.add_scan(0.0, 0.0, 0.0, 0.0, _scan(r))
+    assert len(db.points(0.0)) == 1
+    db.add_scan(0.1, 0.0, 0.0, 0.0, _scan([math.inf] * 72))     # it moved away: clear to 30 m
+    assert len(db.points(0.1)) == 0
+
+
+def test_returns_on_a_known_fence_are_the_fences():
+    db = ObstacleDatabase()
+    db.set_known([Polygon(((10, -50), (11, -50), (11, 50), (10, 50)))])
+    rf = Rangefinder([Polygon(((10, -50), (11, -50), (11, 50), (10, 50))), Circle((0.0, -15.0), 2.0)])
+    db.add_scan(0.0, 0.0, 0.0, 0.0, rf.wire_scan(0, 0.0, 0.0, 0.0))
+    P = db.points(0.0)
+    assert len(P) >= 1 and np.all(np.hypot(P[:, 0], P[:, 1] + 15.0) < 2.0 + 0.01)   # only the circle's
+
+
+def test_clusters_become_shapes_covering_the_obstacle_seen():
+    wall = Polygon(((10, -6), (11, -6), (11, 6), (10, 6)))
+    tree = Circle((0.0, 12.0), 1.5)
+    rf = Rangefinder([wall, tree])
+    db = ObstacleDatabase()
+    db.add_scan(0.0, 0.0, 0.0, 0.0, rf.wire_scan(0, 0.0, 0.0, 0.0))
+    shapes = db.shapes(0.0)
+    assert len(shapes) == 2
+    P = db.points(0.0)
+    for p in P:                                     # every point inside or on its shape
+        assert min(s.distance(*p) for s in shapes) < 1e-6
+    w = [s for s in shapes if s.contains(10.5, 0.0)]
+    assert w, "the wall's shape covers the wall behind its face (depth_m)"
+    assert not any(s.contains(0.0, 0.0) or s.contains(5.0, 0.0) for s in shapes)   # free space stays free
+
+
+def test_an_l_seen_from_inside_is_split_not_hulled_over_the_vehicle():
+    L = Polygon(((-10, 8), (10, 8), (10, -10), (9, -10), (9, 7), (-10, 7)))   # walls north and east
+    db = ObstacleDatabase()
+    db.add_scan(0.0, 0.0, 0.0, 0.0, Rangefinder([L]).wire_scan(0, 0.0, 0.0, 0.0))
+    shapes = db.shapes(0.0)
+    assert len(shapes) >= 2
+    assert not any(s.contains(0.0, 0.0) or s.contains(4.0, 3.0) for s in shapes)
+
+
+# -- 4. flights: an unknown wall on the leg, sensed and avoided -------------------------------------
+import os  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import threading  # noqa: E402
+import time  # noqa: E402
+
+import yaml  # noqa: E402
+
+from uqh_sitl.runner.run import make_params, run_scenario  # noqa: E402
+from uqh_sitl.world.obstacles import World  # noqa: E402
+
+
+@pytest.mark.flight
+@pytest.mark.parametrize("speed", [5.0, 10.0])
+def test_an_unknown_wall_on_the_leg_is_sensed_and_avoided(speed):
+    scn = _scn(speed=speed, duration=120)
+    res = run_scenario(scn, seed=0)
+    clear = float(World(scn.obstacles).clearance(res.xs, res.ys).min())
+    assert res.outcome.value == "goal_reached" and not res.collided
+    assert clear > 2.0, f"min clearance {clear:.2f} m"
+    texts = [e[1] for e in res.events]
+    assert any(t.startswith("sensed obstacle") and "re-planning" in t for t in texts)
+    assert res.sensed and res.sensed_replans >= 1 and res.sensed_points
+    # every point stored lies on the wall (noise 5 cm, the circle is a known fence)
+    P = np.asarray(res.sensed_points)
+    assert float(np.abs(P[:, 0] - 62.0).max()) <= 2.1 and float(np.abs(P[:, 1]).max()) <= 20.2
+
+
+@pytest.mark.flight
+def test_without_the_sensor_the_unknown_wall_is_hit():
+    res = run_scenario(_scn(duration=60), seed=0, proximity=False)
+    assert res.outcome.value == "collision" and res.collided
+
+
+@pytest.mark.flight
+def test_prx1_type_0_ignores_the_sensor():
+    res = run_scenario(_scn(duration=60), seed=0, params=make_params(overrides={"PRX1_TYPE": 0}))
+    assert res.outcome.value == "collision"
+
+
+@pytest.mark.flight
+def test_the_rangefinder_costs_no_change_to_a_flight_with_nothing_in_view():
+    # the sensor on, but nothing within its range: the same flight bit for bit
+    scn = _scn(obstacles=[{"circle": {"center": [60, 200], "radius": 3}, "known": False}], duration=40)
+    a = run_scenario(scn, seed=0, proximity=False)
+    b = run_scenario(scn, seed=0)
+    assert b.sensed and a.rows == b.rows
+
+
+class Companion(threading.Thread):
+    """A companion computer on a GCS link: ranges a wall the simulator does not have from
+    the vehicle's telemetry pose and streams OBSTACLE_DISTANCE at 10 Hz of sim time."""
+
+    def __init__(self, port, wall):
+        super().__init__(daemon=True)
+        from pymavlink import mavutil
+        self.c = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=1, source_component=197)
+        self.rf = Rangefinder([wall], noise_m=0.0)
+        self.stop = threading.Event()
+        self.heard = threading.Event()
+        self.sent = 0
+        self.track = []
+        self.texts = []
+
+    def run(self):
+        pos = att = None
+        next_t = 0.0
+        while not self.stop.is_set():
+            m = self.c.recv_match(type=["LOCAL_POSITION_NED", "ATTITUDE", "STATUSTEXT"], blocking=True, timeout=0.2)
+            if m is None:
+                continue
+            self.heard.set()
+            if m.get_type() == "STATUSTEXT":
+                self.texts.append(m.text)
+                continue
+            if m.get_type() == "LOCAL_POSITION_NED":
+                pos = m
+                self.track.append((m.y, m.x))       # ENU
+            else:
+                att = m
+            if pos is None or att is None or pos.time_boot_ms / 1000.0 < next_t:
+                continue
+            t = pos.time_boot_ms / 1000.0
+            next_t = t + 0.1
+            psi = math.pi / 2 - att.yaw               # NED yaw -> ENU heading
+            f = self.rf.message_fields(int(t * 1e6), pos.y, pos.x, psi)
+            self.c.mav.send(encode(f))
+            self.sent += 1
+
+
+@pytest.mark.process
+def test_a_companion_stream_on_a_gcs_link_makes_the_vehicle_avoid_what_the_simulator_lacks(tmp_path):
+    from sitl import Sitl, free_port
+    wall = Polygon(tuple(map(tuple, WALL)))
+    scn = {"name": "companion", "start": [0, 0], "path": [[0, 0], [120, 0]], "speed": 5, "duration": 90}
+    path = tmp_path / "companion.yaml"
+    path.write_text(yaml.safe_dump(scn))
+    truth = tmp_path / "truth.csv"
+    p_gcs, p_comp = free_port(), free_port()
+    with Sitl(tmp_path / "st", scenario=str(path), speed="4", gcs_ports=[p_gcs, p_comp],
+              extra_sim=["--log", str(truth)]) as s:
+        comp = Companion(p_comp, wall)
+        comp.start()
+        try:
+            assert comp.heard.wait(60), "no telemetry from the autopilot within 60 s"
+            env = dict(os.environ, PYTHONPATH=os.getcwd())
+            fly = subprocess.run([sys.executable, "-m", "groundstation.cli", "fly", str(path), "--connect",
+                                  f"udpin:127.0.0.1:{p_gcs}", "--out", str(tmp_path / "rep"), "--timeout", "30"],
+                                 capture_output=True, text=True, timeout=180, env=env)
+        finally:
+            comp.stop.set()
+            comp.join(5)
+        assert s.sim.poll() is None and s.ap.poll() is None
+    assert fly.returncode == 0, fly.stdout + fly.stderr
+    assert comp.sent > 100
+    rows = np.loadtxt(truth, delimiter=",", skiprows=1, usecols=(1, 2))
+    clear = float(World([wall]).clearance(rows[:, 0], rows[:, 1]).min())
+    assert clear > 2.0, f"came within {clear:.2f} m of the companion's wall"
+    assert rows[:, 0].max() > 115.0                                  # and flew past it to the goal
+    assert any(t.startswith("sensed obstacle") for t in comp.texts)
