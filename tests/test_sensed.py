@@ -83,7 +83,7 @@ from uqh_sitl.world.rangefinder import Rangefinder  # noqa: E402
 
 def test_the_ray_cast_hits_a_wall_at_the_distance_geometry_gives():
     # a wall x = 10 in front (east, heading 0); sector i is i * 5 deg clockwise from the nose
-    rf = Rangefinder([Polygon(((10, -50), (11, -50), (11, 50), (10, 50)))], range_m=30.0)
+    rf = Rangefinder([Polygon(((10, -50), (11, -50), (11, 50), (10, 50)))], range_m=30.0, subrays=1)
     r = rf.cast(0.0, 0.0, 0.0)
     assert r[0] == pytest.approx(10.0, abs=1e-9)
     for i in (1, 6, 12, 66, 71):                       # 5, 30, 60 deg right; 30, 5 deg left
@@ -95,7 +95,7 @@ def test_the_ray_cast_hits_a_wall_at_the_distance_geometry_gives():
 
 
 def test_the_ray_cast_turns_with_the_heading_and_sees_circles_analytically():
-    rf = Rangefinder([Circle((0.0, 20.0), 5.0)], range_m=30.0)
+    rf = Rangefinder([Circle((0.0, 20.0), 5.0)], range_m=30.0, subrays=1)
     # nose north (psi = pi/2): the circle dead ahead at 20 - 5 = 15 m
     r = rf.cast(0.0, 0.0, math.pi / 2)
     assert r[0] == pytest.approx(15.0, abs=1e-9)
@@ -108,6 +108,19 @@ def test_the_ray_cast_turns_with_the_heading_and_sees_circles_analytically():
     assert r[54] == pytest.approx(15.0, abs=1e-9) and math.isinf(r[0]) and math.isinf(r[18])
     # tangent at asin(5/20) = 14.48 deg: 15 deg misses
     assert math.isinf(rf.cast(0.0, 0.0, math.pi / 2)[3]) and np.isfinite(r[54 - 2])
+
+
+def test_a_sector_reports_the_nearest_of_its_rays():
+    wall = Polygon(((10, -50), (11, -50), (11, 50), (10, 50)))
+    r = Rangefinder([wall], subrays=5).cast(0.0, 0.0, 0.0)       # rays at -2, -1, 0, 1, 2 deg of each centre
+    assert r[0] == pytest.approx(10.0, abs=1e-9)
+    assert r[1] == pytest.approx(10.0 / math.cos(math.radians(3.0)), abs=1e-9)
+    assert r[71] == pytest.approx(10.0 / math.cos(math.radians(3.0)), abs=1e-9)
+    # a 1 m tree 25 m away between two sector centres (2.5 deg off): only the spread rays see it
+    tree = Circle((25 * math.cos(math.radians(-2.5)), 25 * math.sin(math.radians(-2.5))), 0.5)
+    assert np.isinf(Rangefinder([tree], subrays=1).cast(0.0, 0.0, 0.0)).all()
+    r5 = Rangefinder([tree], subrays=5).cast(0.0, 0.0, 0.0)
+    assert 24.4 < min(r5[0], r5[1]) < 24.6
 
 
 def test_noise_and_dropouts_are_seeded_and_bounded():
@@ -194,7 +207,8 @@ def test_returns_on_a_known_fence_are_the_fences():
     rf = Rangefinder([Polygon(((10, -50), (11, -50), (11, 50), (10, 50))), Circle((0.0, -15.0), 2.0)])
     db.add_scan(0.0, 0.0, 0.0, 0.0, rf.wire_scan(0, 0.0, 0.0, 0.0))
     P = db.points(0.0)
-    assert len(P) >= 1 and np.all(np.hypot(P[:, 0], P[:, 1] + 15.0) < 2.0 + 0.01)   # only the circle's
+    # only the circle's (a return lies on its sector's centre line, within the beam)
+    assert len(P) >= 1 and np.all(np.hypot(P[:, 0], P[:, 1] + 15.0) < 2.0 + 13.0 * math.tan(math.radians(2.5)))
 
 
 def test_clusters_become_shapes_covering_the_obstacle_seen():
@@ -246,9 +260,9 @@ def test_an_unknown_wall_on_the_leg_is_sensed_and_avoided(speed):
     texts = [e[1] for e in res.events]
     assert any(t.startswith("sensed obstacle") and "re-planning" in t for t in texts)
     assert res.sensed and res.sensed_replans >= 1 and res.sensed_points
-    # every point stored lies on the wall (noise 5 cm, the circle is a known fence)
+    # every point stored lies on the wall, within its beam's width (the circle is a known fence)
     P = np.asarray(res.sensed_points)
-    assert float(np.abs(P[:, 0] - 62.0).max()) <= 2.1 and float(np.abs(P[:, 1]).max()) <= 20.2
+    assert float(np.abs(P[:, 0] - 62.0).max()) <= 3.5 and float(np.abs(P[:, 1]).max()) <= 21.5
 
 
 @pytest.mark.flight

@@ -101,10 +101,10 @@ class ObstacleDatabase:
     def __len__(self) -> int:
         return int(np.isfinite(self.t).sum())
 
-    def _near_known(self, P: np.ndarray) -> np.ndarray:
-        """Points within known_m of a fence's outline (or inside it)."""
+    def _near_known(self, P: np.ndarray, W: np.ndarray) -> np.ndarray:
+        """Points within known_m (and their beam's half-width W) of a fence's outline."""
         out = np.zeros(len(P), dtype=bool)
-        k = self.cfg.known_m
+        k = (self.cfg.known_m + W)[:, None]
         E = self._known_edges
         x, y = P[:, 0:1], P[:, 1:2]
         if len(E):
@@ -124,7 +124,7 @@ class ObstacleDatabase:
         cfg = self.cfg
         if cfg.size <= 0:
             return 0
-        th = np.array([sector_bearing_enu(a, psi, scan.body_frd) for a in scan.angles_deg])
+        th = sector_bearing_enu(np.asarray(scan.angles_deg, dtype=float), psi, scan.body_frd)
         r = np.asarray(scan.ranges_m, dtype=float)
         U = np.column_stack([np.cos(th), np.sin(th)])
         alive = self.alive(t)
@@ -139,7 +139,7 @@ class ObstacleDatabase:
         Uh = U[hit]
         # a return is somewhere across its beam: half a sector's width either side
         W = r[hit] * math.tan(math.radians(_increment(scan)) / 2.0)
-        keep = ~self._near_known(P)
+        keep = ~self._near_known(P, W)
         P, Uh, W = P[keep], Uh[keep], W[keep]
         n = 0
         if len(P):
@@ -320,6 +320,8 @@ class SensedObstacles:
         self.shapes: list = []
         self._checked = None            # (shapes, path) last checked for blocking
         self.replans = 0
+        self._scan_enu = None           # (scan, ENU bearings, ranges with no-reading NaN) of the last scan
+        self._cap = (None, 0.0, math.inf)   # (scan, course, speed cap) last worked out
 
     def configure(self, db_cfg: ObstacleDbConfig, cfg: SensedConfig) -> None:
         self.db.configure(db_cfg)
@@ -338,6 +340,9 @@ class SensedObstacles:
             self._pending = None
             self.scan = sc
             self.db.add_scan(t, x, y, psi, sc)
+            r = np.asarray(sc.ranges_m, dtype=float)
+            self._scan_enu = (sc, sector_bearing_enu(np.asarray(sc.angles_deg, dtype=float), psi, sc.body_frd),
+                              np.where(np.isinf(r), sc.max_m, r))
         if t < self._next_t:
             return False
         self._next_t = t + 1.0 / self.cfg.rate_hz
@@ -372,19 +377,24 @@ class SensedObstacles:
         sc = self.scan
         if sc is None or t - sc.t > self.cfg.hold_s:
             return math.inf
-        best = math.inf
-        seen = False
-        for a, r in zip(sc.angles_deg, sc.ranges_m):
-            b = sector_bearing_enu(a, psi, sc.body_frd)
-            off = abs((b - course + math.pi) % (2.0 * math.pi) - math.pi)
-            if off <= math.radians(self.cfg.cone_deg) and r == r:
-                seen = True
-                best = min(best, sc.max_m if r == math.inf else r)
-        return best if seen else sc.max_m
+        _, th, r = self._scan_enu
+        off = np.abs((th - course + math.pi) % (2.0 * math.pi) - math.pi)
+        near = r[(off <= math.radians(self.cfg.cone_deg)) & ~np.isnan(r)]
+        return float(near.min()) if len(near) else sc.max_m
 
     def speed_cap(self, t: float, course: float, psi: float) -> float:
         """Eq. S1 over the range seen clear less AVOID_MARGIN: the speed from which the
-        vehicle stops before what it cannot see (inf without a recent scan)."""
+        vehicle stops before what it cannot see (inf without a recent scan). Worked out
+        again for a new scan or a course 2 degrees off the last one (a control-rate call)."""
+        sc, c0, cap = self._cap
+        if sc is self.scan and sc is not None and t - sc.t <= self.cfg.hold_s and \
+                abs((course - c0 + math.pi) % (2.0 * math.pi) - math.pi) < 0.035:
+            return cap
+        cap = self._speed_cap(t, course, psi)
+        self._cap = (self.scan, course, cap)
+        return cap
+
+    def _speed_cap(self, t: float, course: float, psi: float) -> float:
         d = self.clear_m(t, course, psi)
         if d == math.inf:
             return math.inf

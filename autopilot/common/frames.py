@@ -189,12 +189,13 @@ def isa_altitude_m(pressure_pa: float) -> float:
     return (1.0 - (pressure_pa / ISA_P0_PA) ** (1.0 / 5.25588)) / 2.25577e-5
 
 
-def sector_bearing_enu(angle_deg: float, psi_enu: float, body_frd: bool = True) -> float:
+def sector_bearing_enu(angle_deg, psi_enu: float, body_frd: bool = True):
     """A proximity sector's angle (OBSTACLE_DISTANCE: degrees, positive clockwise; from
     the nose in MAV_FRAME_BODY_FRD, from north otherwise) -> its bearing in ENU (rad,
-    counter-clockwise from east). psi_enu: the vehicle's heading (Eq. 1)."""
-    a = math.radians(angle_deg)
-    return wrap_pi(psi_enu - a) if body_frd else wrap_pi(0.5 * math.pi - a)
+    counter-clockwise from east, in [-pi, pi)). psi_enu: the vehicle's heading (Eq. 1).
+    angle_deg may be a numpy array (a whole scan at once)."""
+    b = (psi_enu if body_frd else 0.5 * math.pi) - angle_deg * (math.pi / 180.0)
+    return (b + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def bearing_enu_to_frd_deg(bearing_enu: float, psi_enu: float) -> float:

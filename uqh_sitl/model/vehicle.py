@@ -44,6 +44,7 @@ class VehicleParams:
     prx_min_m: float = 0.2
     prx_noise_m: float = 0.05
     prx_dropout: float = 0.01
+    prx_subrays: int = 5
 
     @property
     def hover_uc(self) -> float:

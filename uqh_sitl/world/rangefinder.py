@@ -1,7 +1,10 @@
 """A simulated horizontal scanning rangefinder (issue 16): `sectors` rays of
 `increment_deg` around the vehicle, the first from the nose, clockwise (the body-frame
 layout of MAVLink's OBSTACLE_DISTANCE), cast against the world's true obstacles at the
-vehicle's position and heading (the scan plane is held level, as on a gimbal).
+vehicle's position and heading (the scan plane is held level, as on a gimbal). Each
+sector reports the nearest return of `subrays` rays spread evenly across it, as a
+companion computer reduces a lidar or depth image to the message's sectors (one ray at
+the sector's centre misses a 1 m tree between two rays 2.6 m apart at 30 m).
 
 The ray-cast is vectorised: rays x polygon edges in one numpy expression (ray against
 segment, by cross products) and rays x circles analytically (the nearer root of the
@@ -24,7 +27,7 @@ from autopilot.mavlink.proximity import obstacle_distance_fields, scan_from_fiel
 class Rangefinder:
     def __init__(self, obstacles, range_m: float = 30.0, rate_hz: float = 10.0, sectors: int = 72,
                  increment_deg: float = 5.0, min_m: float = 0.2, noise_m: float = 0.0, dropout: float = 0.0,
-                 seed: int = 0):
+                 seed: int = 0, subrays: int = 5):
         if not (range_m > 0 and rate_hz > 0 and 0 < sectors <= 72 and increment_deg > 0):
             raise ValueError(f"rangefinder: range {range_m} m, rate {rate_hz} Hz, {sectors} sectors of "
                              f"{increment_deg} deg: each must be > 0 (at most 72 sectors)")
@@ -36,6 +39,9 @@ class Rangefinder:
         self.dropout = float(dropout)
         self.increment_deg = float(increment_deg)
         self.angles_deg = np.arange(sectors) * float(increment_deg)
+        self.subrays = max(1, int(subrays))
+        k = self.subrays
+        self._ray_deg = (self.angles_deg[:, None] + ((np.arange(k) + 0.5) / k - 0.5)[None] * increment_deg).ravel()
         self._rng = np.random.default_rng([int(seed), 16])
         polys = [o for o in obstacles if not isinstance(o, Circle)]
         circles = [o for o in obstacles if isinstance(o, Circle)]
@@ -52,7 +58,8 @@ class Rangefinder:
     def for_vehicle(cls, vehicle, obstacles, seed: int = 0) -> "Rangefinder":
         """The rangefinder of the vehicle file (prx_*), seeing these obstacles."""
         return cls(obstacles, vehicle.prx_range_m, vehicle.prx_rate_hz, vehicle.prx_sectors,
-                   vehicle.prx_increment_deg, vehicle.prx_min_m, vehicle.prx_noise_m, vehicle.prx_dropout, seed)
+                   vehicle.prx_increment_deg, vehicle.prx_min_m, vehicle.prx_noise_m, vehicle.prx_dropout, seed,
+                   vehicle.prx_subrays)
 
     def due(self, t_us: int) -> bool:
         """A scan is taken at t_us (every period_us of sim time, from 0)."""
@@ -62,9 +69,10 @@ class Rangefinder:
         return False
 
     def cast(self, x: float, y: float, psi: float) -> np.ndarray:
-        """True range of each sector (m; inf: nothing within range_m), noise-free."""
+        """True range of each sector (m; inf: nothing within range_m), noise-free: the
+        nearest of its rays."""
         R = self.range_m
-        th = np.array([sector_bearing_enu(a, psi) for a in self.angles_deg.tolist()])
+        th = sector_bearing_enu(self._ray_deg, psi)
         dx, dy = np.cos(th), np.sin(th)
         best = np.full(len(th), np.inf)
         E = self._edges
@@ -96,7 +104,7 @@ class Rangefinder:
                 ok = (disc >= 0.0) & (t >= 0.0)
                 best = np.minimum(best, np.where(ok, t, np.inf).min(axis=1))
         best[best > R] = np.inf
-        return best
+        return best.reshape(len(self.angles_deg), self.subrays).min(axis=1)
 
     def scan(self, x: float, y: float, psi: float) -> list:
         """The ranges a scan reports (m): noise on each return, drop-outs as NaN, inf

@@ -35,3 +35,4 @@ prx_increment_deg: 5.0
 prx_min_m: 0.2
 prx_noise_m: 0.05          # 1-sigma range noise, seeded
 prx_dropout: 0.01          # probability that a sector has no reading, seeded
+prx_subrays: 5             # rays cast per sector; the sector reports the nearest
