@@ -357,3 +357,22 @@ def test_a_companion_stream_on_a_gcs_link_makes_the_vehicle_avoid_what_the_simul
     assert clear > 2.0, f"came within {clear:.2f} m of the companion's wall"
     assert rows[:, 0].max() > 115.0                                  # and flew past it to the goal
     assert any(t.startswith("sensed obstacle") for t in comp.texts)
+
+
+@pytest.mark.flight
+def test_uqh_sitl_run_reports_the_unknown_obstacle_and_what_was_sensed(tmp_path):
+    import json
+    scn = {"name": "unknown-wall", "start": [0, 0], "path": [[0, 0], [120, 0]], "speed": 5, "duration": 120,
+           "obstacles": [{"polygon": WALL, "known": False}]}
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(scn))
+    out = tmp_path / "rep"
+    env = dict(os.environ, PYTHONPATH=os.getcwd())
+    r = subprocess.run([sys.executable, "-m", "uqh_sitl.cli", "run", str(path), "--out", str(out)],
+                       capture_output=True, text=True, timeout=300, env=env)
+    assert r.returncode == 0, r.stdout + r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["outcome"] == "goal_reached" and not summary["collided"] and summary["min_clearance_m"] > 2.0
+    geo = yaml.safe_load((out / "scenario.yaml").read_text())
+    assert geo["obstacles"][0]["known"] is False
+    assert (out / "path.png").stat().st_size > 10000

@@ -47,7 +47,7 @@ class ObstacleDbConfig:
     merge_m: float = 1.0       # a return this close to a stored point refreshes it
     cluster_m: float = 3.0     # points this close are one obstacle
     flat_m: float = 0.75       # a cluster straying more than this from a line is split
-    depth_m: float = 1.0       # obstacles are taken this deep behind the surface seen
+    depth_m: float = 3.0       # obstacles are taken this deep behind the surface seen
     known_m: float = 1.0       # returns this close to a known fence are the fence's
     clear_m: float = 0.3       # a ray passing this close to a stored point, short of its return, clears it
 

@@ -12,7 +12,8 @@ import numpy as np
 from autopilot.common.geometry import Circle, inflate_obstacle
 
 
-def plot_report(scn, a, out: Path, margin: float = 5.0, Ts: float = 1.0, crash: dict | None = None) -> None:
+def plot_report(scn, a, out: Path, margin: float = 5.0, Ts: float = 1.0, crash: dict | None = None,
+                sensed_points=(), sensed_shapes=()) -> None:
     """Fig. 6/8 (path.png) and Fig. 7/9 (xtrack.png) from trajectory columns; crash:
     summary.json's `crash` (where and how fast the ground was hit), marked on the path."""
     import matplotlib
@@ -43,6 +44,14 @@ def plot_report(scn, a, out: Path, margin: float = 5.0, Ts: float = 1.0, crash: 
     air = a[:, 3] > 0.3 if len(a) else np.zeros(0, dtype=bool)
     if air.any():
         ax.plot(a[air, 1], a[air, 2], "b-", lw=1.5, label="Real path")
+    if len(sensed_points):
+        # what the rangefinder saw (every point the obstacle database stored) and its shapes at the end
+        P = np.asarray(sensed_points, dtype=float)
+        ax.plot(P[:, 0], P[:, 1], ".", color="purple", ms=2, label="Sensed points")
+    for j, o in enumerate(sensed_shapes):
+        v = o.vertices
+        ax.add_patch(MplPolygon(v, closed=True, fill=False, ec="purple", lw=0.8,
+                                label="Sensed shapes (end)" if j == 0 else None))
     ax.plot(*scn.start, "go", ms=8, label="Start point")
     ax.plot(*scn.goal, "r*", ms=12, label="End point")
     if crash:

@@ -46,7 +46,8 @@ def write_report(res, out_dir, plots: bool = True) -> dict:
     os.replace(tmp, out / "scenario.yaml")
     if plots:
         plot_report(res.scenario, np.array([r[:12] for r in res.rows], dtype=float).reshape(-1, 12),
-                    out, margin=res.margin_m, Ts=res.ts_s, crash=summary["crash"])
+                    out, margin=res.margin_m, Ts=res.ts_s, crash=summary["crash"],
+                    sensed_points=getattr(res, "sensed_points", ()), sensed_shapes=getattr(res, "sensed_shapes", ()))
     return summary
 
 
