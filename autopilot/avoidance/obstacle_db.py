@@ -5,9 +5,8 @@ use like the fences. Sans-IO: scans and the vehicle's pose in, shapes out.
 - A scan's returns become points (ENU) with the time they were seen and the ray that
   saw them. A return within `merge_m` of a stored point refreshes that point (a static
   obstacle seen again does not fill the store); a return within `known_m` of a known
-  fence's outline is the fence's and is not stored. A ray that passes a stored point
-  (the point within `clear_m` of the ray, `clear_m` short of the ray's return) clears it:
-  what moved or was a wrong reading goes.
+  fence's outline is the fence's and is not stored. A sector that reads clear removes
+  the stored points inside its wedge: what moved or was a wrong reading goes.
 - At most `size` points (OA_DB_SIZE); a point lives `expire_s` (OA_DB_EXPIRE) since it
   was last seen. When full, a new point replaces the stored point farthest from the
   vehicle, if that one is farther than the new one.
@@ -49,7 +48,6 @@ class ObstacleDbConfig:
     flat_m: float = 0.75       # a cluster straying more than this from a line is split
     depth_m: float = 3.0       # obstacles are taken this deep behind the surface seen
     known_m: float = 1.0       # returns this close to a known fence are the fence's
-    clear_m: float = 0.3       # a ray passing this close to a stored point, short of its return, clears it
 
 
 class ObstacleDatabase:
@@ -129,7 +127,7 @@ class ObstacleDatabase:
         U = np.column_stack([np.cos(th), np.sin(th)])
         alive = self.alive(t)
         self.t[~alive] = -math.inf
-        changed = self._clear_passed(x, y, U, r, scan.max_m)
+        changed = self._clear_passed(x, y, U, r, scan.max_m, math.radians(_increment(scan)) / 2.0)
         hit = np.isfinite(r) & (r <= scan.max_m)
         if not hit.any():
             if changed:
@@ -192,21 +190,23 @@ class ObstacleDatabase:
         self.history += P[:m].tolist()[:max(0, HISTORY_MAX - len(self.history))]
         return m
 
-    def _clear_passed(self, x, y, U, r, max_m) -> bool:
-        """Stored points a ray of this scan passed through (free space): removed."""
+    def _clear_passed(self, x, y, U, r, max_m, half_rad) -> bool:
+        """Stored points inside the wedge of a sector that reads clear (nothing within
+        its range, anywhere across it): removed. (A sector with a return says little of
+        a point short of it: at a grazing wall, or a point placed at the centre of its
+        beam, it would clear what is there.)"""
         occ = np.nonzero(np.isfinite(self.t))[0]
         if not len(occ):
             return False
-        ok = ~np.isnan(r)
+        ok = np.isinf(r)
         if not ok.any():
             return False
-        reach = np.where(np.isinf(r), max_m, r)[ok]
         Uo = U[ok]
         q = self.p[occ] - (x, y)                       # points from the vehicle
-        along = q @ Uo.T                               # (points, rays)
+        along = q @ Uo.T                               # (points, clear sectors)
         across = np.abs(q[:, 0:1] * Uo[:, 1][None] - q[:, 1:2] * Uo[:, 0][None])
-        passed = ((along > 0.0) & (across < self.cfg.clear_m) &
-                  (along < reach[None] - self.cfg.merge_m)).any(axis=1)
+        passed = ((along > 0.0) & (across <= along * math.tan(half_rad)) &
+                  (along < max_m - self.cfg.merge_m)).any(axis=1)
         if passed.any():
             self.t[occ[passed]] = -math.inf
             return True
