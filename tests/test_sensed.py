@@ -146,7 +146,10 @@ def test_obstacle_distance_fields_follow_the_spec_and_decode_back():
     m2.robust_parsing = True
     got = m2.parse_buffer(msg.pack(mav.MAVLink(None, srcSystem=1, srcComponent=1)))[0]
     sc = scan_from_message(got, 0.1234)
-    assert sc == scan_from_fields(0.1234, *wire_obstacle_distance(f)[2:])
+    ref = scan_from_fields(0.1234, *wire_obstacle_distance(f)[2:])     # what uqh-sitl run decodes
+    assert (sc.t, sc.angles_deg, sc.min_m, sc.max_m, sc.body_frd) == (ref.t, ref.angles_deg, ref.min_m, ref.max_m,
+                                                                       ref.body_frd)
+    assert np.array_equal(sc.ranges_m, ref.ranges_m, equal_nan=True)
     assert sc.body_frd and sc.max_m == 30.0 and sc.angles_deg[:3] == (0.0, 5.0, 10.0)
     assert sc.ranges_m[0] == 10.0 and math.isinf(sc.ranges_m[1]) and math.isnan(sc.ranges_m[2])
     assert sc.ranges_m[3] == 0.2 and sc.ranges_m[4] == 30.0

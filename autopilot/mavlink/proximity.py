@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 import struct
 
+import numpy as np
+
 from ..common.messages import ProximityScan
 from .dialect import mav
 
@@ -35,15 +37,11 @@ def obstacle_distance_fields(t_us: int, ranges_m, min_m: float, max_m: float, in
     no reading); sectors beyond len(ranges_m) are UINT16_MAX."""
     max_cm = int(round(max_m * 100.0))
     min_cm = int(round(min_m * 100.0))
-    d = []
-    for r in ranges_m:
-        if r != r:
-            d.append(UNKNOWN_CM)
-        elif r == math.inf or r * 100.0 > max_cm:
-            d.append(max_cm + 1)
-        else:
-            d.append(max(int(round(r * 100.0)), min_cm))
-    d += [UNKNOWN_CM] * (N_SECTORS - len(d))
+    r = np.asarray(ranges_m, dtype=float) * 100.0
+    with np.errstate(invalid="ignore"):
+        cm = np.where(np.isnan(r), UNKNOWN_CM, np.where(~(r <= max_cm), max_cm + 1,
+                                                         np.maximum(np.rint(np.nan_to_num(r)), min_cm)))
+    d = cm.astype(int).tolist() + [UNKNOWN_CM] * (N_SECTORS - len(cm))
     inc = float(increment_deg)
     return (int(t_us), int(sensor_type), d, min(int(round(inc)), 255), min_cm, max_cm, inc,
             float(angle_offset_deg), int(frame))
@@ -68,18 +66,11 @@ def scan_from_fields(t_s: float, distances, increment: int, min_distance: int, m
     n = min(len(distances), N_SECTORS, int(360.0 / inc + 1e-6))
     max_m = max_distance / 100.0
     min_m = min_distance / 100.0
-    angles, ranges = [], []
-    for i in range(n):
-        c = distances[i]
-        if c == UNKNOWN_CM:
-            r = math.nan
-        elif c > max_distance:
-            r = math.inf
-        else:
-            r = max(c, min_distance) / 100.0
-        angles.append(angle_offset + i * inc)
-        ranges.append(r)
-    return ProximityScan(float(t_s), tuple(angles), tuple(ranges), min_m, max_m, frame == mav.MAV_FRAME_BODY_FRD)
+    c = np.asarray(distances[:n], dtype=float)
+    r = np.where(c == UNKNOWN_CM, math.nan, np.where(c > max_distance, math.inf, np.maximum(c, min_distance) / 100.0))
+    angles = angle_offset + np.arange(n) * inc
+    return ProximityScan(float(t_s), tuple(angles.tolist()), tuple(r.tolist()), min_m, max_m,
+                         frame == mav.MAV_FRAME_BODY_FRD)
 
 
 def scan_from_message(msg, t_s: float) -> ProximityScan | None:
