@@ -379,3 +379,20 @@ def test_uqh_sitl_run_reports_the_unknown_obstacle_and_what_was_sensed(tmp_path)
     geo = yaml.safe_load((out / "scenario.yaml").read_text())
     assert geo["obstacles"][0]["known"] is False
     assert (out / "path.png").stat().st_size > 10000
+
+
+@pytest.mark.process
+def test_uqh_gcs_fly_senses_an_unknown_obstacle_through_the_simulator_link(tmp_path):
+    import json
+    scn = {"name": "unknown-wall", "start": [0, 0], "path": [[0, 0], [120, 0]], "speed": 5, "duration": 120,
+           "obstacles": [{"polygon": WALL, "known": False}]}
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(scn))
+    out = tmp_path / "rep"
+    env = dict(os.environ, PYTHONPATH=os.getcwd())
+    r = subprocess.run([sys.executable, "-m", "groundstation.cli", "fly", str(path), "--out", str(out),
+                        "--timeout", "30"], capture_output=True, text=True, timeout=300, env=env)
+    assert r.returncode == 0, r.stdout + r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["outcome"] == "goal_reached" and not summary["collided"] and summary["min_clearance_m"] > 2.0
+    assert yaml.safe_load((out / "scenario.yaml").read_text())["obstacles"][0]["known"] is False
