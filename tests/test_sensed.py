@@ -12,7 +12,6 @@ from autopilot.common.geometry import Circle, Polygon
 from autopilot.mavlink.items import fence_to_obstacles
 from groundstation.formats import from_scenario
 from uqh_sitl.evaluation.judge import judge
-from uqh_sitl.evaluation.report import write_report  # noqa: F401  (the report writes `known: false`)
 from uqh_sitl.scenarios.scenario import ScenarioError, parse_scenario
 
 WALL = [[60, -20], [64, -20], [64, 20], [60, 20]]
@@ -244,7 +243,6 @@ import os  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 import threading  # noqa: E402
-import time  # noqa: E402
 
 import yaml  # noqa: E402
 

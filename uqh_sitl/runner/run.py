@@ -59,7 +59,8 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
     rf = Rangefinder.for_vehicle(vehicle, scn.obstacles, seed) if sensing else None
     # mission and fence pass through the MAVLink items, as over the link
     origin = GeoOrigin(*scn.home)
-    fs = flight_stack(params, obstacles_fence_items(scn.known_obstacles, origin), scenario_mission_items(scn, origin), origin)
+    fs = flight_stack(params, obstacles_fence_items(scn.known_obstacles, origin), scenario_mission_items(scn, origin),
+                      origin)
     fc = fs.follower.cfg      # the settings as flown, in SI units (the stage's typed config)
     res = RunResult(scn, [], [], [], law=law_name(params["GD_LAW"]),
                     margin_m=fs.zones_margin_m, ts_s=fc.ts_s, wp_radius_m=fc.radius_m,

@@ -15,8 +15,6 @@ random streams are the same with or without the rangefinder.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from autopilot.common.frames import sector_bearing_enu
