@@ -164,7 +164,8 @@ ENDPOINT_DIR = ROOT / "autopilot" / "endpoint"
 # every step would cost)
 FLIGHT_PUBLIC = {"status", "nav_status", "commands", "set_mission", "set_fence", "set_rally", "take_events", "has_events", "p",
                  "step", "set_battery", "set_imu", "armed", "pwm", "imu",
-                 "rc_override", "manual_control", "rc_channels"}      # the pilot's input (issue 17)
+                 "rc_override", "manual_control", "rc_channels",      # the pilot's input (issue 17)
+                 "set_proximity"}                                     # a proximity scan (issue 16)
 # the stack's inner parts: never named in the endpoint, however reached
 INNER_PARTS = {"follower", "ekf", "failsafes", "ctx", "planner", "navigator", "dr"}
 

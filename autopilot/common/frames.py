@@ -187,3 +187,18 @@ def isa_temperature_c(alt_amsl_m: float) -> float:
 def isa_altitude_m(pressure_pa: float) -> float:
     """The pressure altitude (AMSL m) of a static pressure (inverse of isa_pressure_pa)."""
     return (1.0 - (pressure_pa / ISA_P0_PA) ** (1.0 / 5.25588)) / 2.25577e-5
+
+
+def sector_bearing_enu(angle_deg, psi_enu: float, body_frd: bool = True):
+    """A proximity sector's angle (OBSTACLE_DISTANCE: degrees, positive clockwise; from
+    the nose in MAV_FRAME_BODY_FRD, from north otherwise) -> its bearing in ENU (rad,
+    counter-clockwise from east, in [-pi, pi)). psi_enu: the vehicle's heading (Eq. 1).
+    angle_deg may be a numpy array (a whole scan at once)."""
+    b = (psi_enu if body_frd else 0.5 * math.pi) - angle_deg * (math.pi / 180.0)
+    return (b + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def bearing_enu_to_frd_deg(bearing_enu: float, psi_enu: float) -> float:
+    """An ENU bearing (rad) -> its angle from the nose, clockwise (degrees, 0..360): the
+    inverse of sector_bearing_enu in the body frame."""
+    return math.degrees(psi_enu - bearing_enu) % 360.0

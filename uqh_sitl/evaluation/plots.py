@@ -12,7 +12,8 @@ import numpy as np
 from autopilot.common.geometry import Circle, inflate_obstacle
 
 
-def plot_report(scn, a, out: Path, margin: float = 5.0, Ts: float = 1.0, crash: dict | None = None) -> None:
+def plot_report(scn, a, out: Path, margin: float = 5.0, Ts: float = 1.0, crash: dict | None = None,
+                sensed_points=(), sensed_shapes=()) -> None:
     """Fig. 6/8 (path.png) and Fig. 7/9 (xtrack.png) from trajectory columns; crash:
     summary.json's `crash` (where and how fast the ground was hit), marked on the path."""
     import matplotlib
@@ -21,14 +22,20 @@ def plot_report(scn, a, out: Path, margin: float = 5.0, Ts: float = 1.0, crash: 
     from matplotlib.patches import Polygon as MplPolygon
 
     fig, ax = plt.subplots(figsize=(7, 5.2))
+    unknown = getattr(scn, "unknown", frozenset())
+    labelled = set()
     for i, o in enumerate(scn.obstacles):
         verts = o.vertices if not isinstance(o, Circle) else None
+        # an obstacle the vehicle was not told about (known: false) is drawn hatched
+        kind = "Unknown obstacle (sensed)" if i in unknown else "Obstacle"
+        style = dict(fc="tab:orange", ec="saddlebrown", hatch="//", alpha=0.8) if i in unknown else \
+            dict(fc="tab:red", ec="darkred", alpha=0.8)
+        label = kind if kind not in labelled else None
+        labelled.add(kind)
         if verts is not None:
-            ax.add_patch(MplPolygon(verts, closed=True, fc="tab:red", ec="darkred", alpha=0.8,
-                                    label="Obstacle" if i == 0 else None))
+            ax.add_patch(MplPolygon(verts, closed=True, label=label, **style))
         else:
-            ax.add_patch(plt.Circle(o.center, o.radius, fc="tab:red", ec="darkred", alpha=0.8,
-                                    label="Obstacle" if i == 0 else None))
+            ax.add_patch(plt.Circle(o.center, o.radius, label=label, **style))
         z = inflate_obstacle(o, margin)
         ax.add_patch(MplPolygon(z, closed=True, fill=False, ec="tab:red", ls="--", lw=0.8,
                                 label=f"Safety zone ({margin:g} m)" if i == 0 else None))
@@ -37,6 +44,14 @@ def plot_report(scn, a, out: Path, margin: float = 5.0, Ts: float = 1.0, crash: 
     air = a[:, 3] > 0.3 if len(a) else np.zeros(0, dtype=bool)
     if air.any():
         ax.plot(a[air, 1], a[air, 2], "b-", lw=1.5, label="Real path")
+    if len(sensed_points):
+        # what the rangefinder saw (every point the obstacle database stored) and its shapes at the end
+        P = np.asarray(sensed_points, dtype=float)
+        ax.plot(P[:, 0], P[:, 1], ".", color="purple", ms=2, label="Sensed points")
+    for j, o in enumerate(sensed_shapes):
+        v = o.vertices
+        ax.add_patch(MplPolygon(v, closed=True, fill=False, ec="purple", lw=0.8,
+                                label="Sensed shapes (end)" if j == 0 else None))
     ax.plot(*scn.start, "go", ms=8, label="Start point")
     ax.plot(*scn.goal, "r*", ms=12, label="End point")
     if crash:
