@@ -270,6 +270,16 @@ def test_signing_refuses_unsigned_changes_and_accepts_signed():
     assert v.take("COMMAND_ACK")[0].result == mav.MAV_RESULT_ACCEPTED
     v.send(mav.MAVLink_param_request_read_message(1, 1, b"GD_TS", -1))     # reads stay open
     assert v.take("PARAM_VALUE")
+    # the sticks and a companion's obstacles fly the vehicle too: signed or refused
+    v.send(mav.MAVLink_rc_channels_override_message(1, 1, 1900, *([0] * 17)))
+    v.send(mav.MAVLink_manual_control_message(1, 1000, 0, 500, 0, 0))
+    v.send(mav.MAVLink_obstacle_distance_message(0, 0, [500] * 72, 5, 20, 3000, 5.0, 0.0, 12))
+    texts = v.texts()
+    for t in ("RC_CHANNELS_OVERRIDE", "MANUAL_CONTROL", "OBSTACLE_DISTANCE"):
+        assert f"unsigned {t} refused (signing is on)" in texts, (t, texts)
+    v.send(mav.MAVLink_rc_channels_override_message(1, 1, 1900, *([0] * 17)), signed_by=signer)
+    v.step(1)
+    assert v.flight.rc_channels()[0] == 1900
 
 
 def test_garbage_bytes_are_skipped_and_the_vehicle_answers_after():

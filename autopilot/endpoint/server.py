@@ -38,7 +38,9 @@ from .system_commands import banner_lines
 GUARDED = {"COMMAND_LONG", "COMMAND_INT", "PARAM_SET", "MISSION_COUNT", "MISSION_ITEM",
            "MISSION_ITEM_INT", "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT", "SET_MODE",
            "SET_POSITION_TARGET_GLOBAL_INT", "SET_POSITION_TARGET_LOCAL_NED", "SETUP_SIGNING",
-           "REQUEST_DATA_STREAM", "SET_GPS_GLOBAL_ORIGIN"}
+           "REQUEST_DATA_STREAM", "SET_GPS_GLOBAL_ORIGIN",
+           # what flies the vehicle or moves its obstacles: the sticks, a companion's scan
+           "RC_CHANNELS_OVERRIDE", "MANUAL_CONTROL", "OBSTACLE_DISTANCE"}
 STATUSTEXT_LEN = 50
 STATUSTEXT_MAX_CHUNKS = 4           # ArduPilot sends at most 4 chunks (200 characters)
 MAX_TRACEBACKS = 20                 # distinct failures logged with their traceback
