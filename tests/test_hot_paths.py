@@ -8,12 +8,15 @@ import math
 import random
 import struct
 
+import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from autopilot.common.messages import BatteryState, Measurement
+from autopilot.common.messages import COURSE, MOTORS_RUN, BatteryState, Measurement, Setpoint
 from autopilot.common.modes import Mode
+from autopilot.control import kernel as control_kernel
 from autopilot.control.attitude import FuzzyPD, fuzzy_gains
+from autopilot.control.controller import ControlConfig, Controller, _fz
 from autopilot.control.mixer import Mixer, unmix
 from autopilot.mavlink.simlink import att_fields, lpn_fields, measurement_from_fields, wire_fields, ID_ATT, ID_LPN
 from autopilot.navigation.dead_reckoning import DeadReckoning
@@ -151,6 +154,127 @@ def test_fuzzy_pd_torque_is_eq15_with_the_gains_of_fuzzy_gains():
         assert (bits(pd.kp), bits(pd.kd), bits(u)) == (bits(kp), bits(kd), bits(kp * ec - kd * rate))
     with pytest.raises(ValueError):          # as fuzzy_gains: int(NaN)
         pd.torque(0.1, math.nan)
+
+
+def _attitude_kernel():
+    k = control_kernel.attitude_kernel()
+    if k is None:
+        pytest.skip("numba not in use (UQH_NO_NUMBA=1): the controller runs the interpreted torques and mixer")
+    return k
+
+
+def _stage_objects():
+    cfg = ControlConfig()
+    a = cfg.airframe
+    pds = [FuzzyPD(*_fz(r)) for r in (cfg.pitch, cfg.roll, cfg.yaw)]
+    return pds, Mixer(a.arm_m, a.cm_m, a.km_N, a.uc_max)
+
+
+def _stage_same(k, v):
+    """kernel(v) is the interpreted stage bit for bit, gains included; NaN from the
+    kernel only where the interpreted path raises or gives NaN itself."""
+    pds, mixer = _stage_objects()
+    c = np.array(control_kernel.kernel_config(*pds, mixer))
+    gains = np.zeros(6)
+    got = k(c, gains, *v)
+    try:
+        want = control_kernel.interpreted(*pds, mixer, *v)
+    except ValueError:
+        assert all(x != x for x in got), v
+        return False
+    if got[0] != got[0]:
+        assert want[0] != want[0], v
+        return False
+    assert list(map(bits, got)) == list(map(bits, want)), v
+    assert list(map(bits, gains)) == [bits(x) for pd in pds for x in (pd.kp, pd.kd)], v
+    return True
+
+
+def test_compiled_attitude_stage_is_the_interpreted_one_on_the_check_values():
+    k = _attitude_kernel()
+    compared = sum(_stage_same(k, v) for v in control_kernel.check_values())
+    assert compared > 700
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.lists(st.one_of(st.floats(-50.0, 50.0), st.floats(allow_nan=True, allow_infinity=True),
+                          st.sampled_from(SPECIAL)), min_size=7, max_size=7))
+def test_compiled_attitude_stage_is_the_interpreted_one_on_any_values(v):
+    _stage_same(_attitude_kernel(), v)
+
+
+def test_compiled_attitude_stage_has_no_fused_multiply_add():
+    """The machine has FMA; numba without fastmath must not contract a * b + c (the kernel
+    compiled afresh from its source with the module's flags: cached code has no assembly)."""
+    _attitude_kernel()
+    from numba import njit
+    fresh = njit(cache=False, fastmath=False)(control_kernel.attitude_mix.py_func)
+    fresh(np.array(control_kernel.kernel_config(*_stage_objects()[0], _stage_objects()[1])), np.zeros(6),
+          12.0, 0.1, 0.2, -0.1, 0.3, 0.05, 0.0)
+    asm = "".join(fresh.inspect_asm(sig) for sig in fresh.signatures).lower()
+    assert asm.count("mulsd") >= 30          # the torques' and the mixer's products are in it
+    assert "fma" not in asm
+
+
+def test_a_compiled_attitude_stage_that_disagrees_is_recompiled_then_refused(monkeypatch):
+    real = _attitude_kernel()
+
+    class Stale:                 # as a stale numba cache would: one value off in the last bit
+        recompiled = 0
+
+        def __call__(self, *v):
+            r = real(*v)
+            return (math.nextafter(r[0], math.inf),) + r[1:]
+
+        def recompile(self):
+            self.recompiled += 1
+
+    stale = Stale()
+    monkeypatch.setattr(control_kernel, "attitude_mix", stale)
+    monkeypatch.setattr(control_kernel, "_KERNEL", [])
+    with pytest.warns(RuntimeWarning, match="interpreted"):
+        assert control_kernel.attitude_kernel() is None
+    assert stale.recompiled == 1
+    assert Controller()._kernel is None
+
+
+def test_a_replaced_mixer_or_torque_turns_the_compiled_stage_off(monkeypatch):
+    _attitude_kernel()
+    assert Controller()._kernel is not None
+    monkeypatch.setattr(Mixer, "mix", lambda self, *u: (0.5,) * 4)
+    assert Controller()._kernel is None
+    monkeypatch.undo()
+    monkeypatch.setattr(FuzzyPD, "torque", lambda self, e, rate: 0.0)
+    assert Controller()._kernel is None
+
+
+def test_the_controller_raises_as_the_interpreted_torque_on_a_nan_rate_or_an_infinite_yaw():
+    _attitude_kernel()
+    for field, value in (("theta_rate", math.nan), ("psi_rate", math.nan), ("psi", math.inf)):
+        msgs = []
+        for compiled in (True, False):
+            c = Controller()
+            if not compiled:
+                c._kernel = None
+            sp = Setpoint()
+            sp.motors, sp.horizontal, sp.speed_mps, sp.z_m = MOTORS_RUN, COURSE, 3.0, 10.0
+            m = Measurement(0.0, 0.0, 0.0, 10.0, 1.0, 0.0, 0.0, 0.01, 0.02, 0.3, 0.01, 0.02, 0.03)
+            c.step(sp, m, 0.004)
+            setattr(m, field, value)
+            with pytest.raises(ValueError) as ei:
+                c.step(sp, m, 0.004)
+            msgs.append(str(ei.value))
+        assert msgs[0] == msgs[1], field
+
+
+def test_run_scenario_is_the_same_with_the_compiled_and_the_interpreted_attitude_stage(monkeypatch):
+    _attitude_kernel()
+    scn = dataclasses.replace(load_scenario("paper-2-noisy"), duration=12.0)
+    a = run_scenario(scn, seed=3)
+    monkeypatch.setattr(control_kernel, "_KERNEL", [None])
+    b = run_scenario(scn, seed=3)
+    assert len(a.xs) == len(b.xs) > 2000
+    assert a.xs == b.xs and a.ys == b.ys and a.rows == b.rows and a.events == b.events
 
 
 def test_dead_reckoning_thrust_is_the_clamped_sum():

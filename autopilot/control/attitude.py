@@ -2,6 +2,8 @@
 by fuzzy rules (Eq. 16-17, the Zhao-Tomizuka-Isaka tables). Plain floats: 250 Hz."""
 from __future__ import annotations
 
+import numpy as np
+
 # Zhao, Tomizuka & Isaka (1993) rule tables; rows e NB..PB, columns de NB..PB; B=1, S=0
 _KP_RULES = ["BBBBBBB", "SBBBBBS", "SSBBBSS", "SSSBSSS", "SSBBBSS", "SBBBBBS", "BBBBBBB"]
 _KD_RULES = ["SSSSSSS", "BBSSSBB", "BBBSBBB", "BBBBBBB", "BBBSBBB", "BBSSSBB", "SSSSSSS"]
@@ -46,8 +48,17 @@ class FuzzyPD:
 
     def __init__(self, kp_min, kp_max, kd_min, kd_max, e_range, de_range):
         self.configure(kp_min, kp_max, kd_min, kd_max, e_range, de_range)
-        self.kp = kp_min
-        self.kd = kd_min
+        # the last gains (kp, kd), in an array the compiled attitude stage writes too
+        # (control/kernel.py; Controller.share_gains gives it a view of its own array)
+        self.gains = np.array([kp_min, kd_min])
+
+    @property
+    def kp(self) -> float:
+        return float(self.gains[0])
+
+    @property
+    def kd(self) -> float:
+        return float(self.gains[1])
 
     def configure(self, kp_min, kp_max, kd_min, kd_max, e_range, de_range):
         self.kp_min, self.kp_span = kp_min, kp_max - kp_min
@@ -80,6 +91,9 @@ class FuzzyPD:
         p00, p01, p10, p11, d00, d01, d10, d11 = _CELLS[i * 6 + j]
         kp0 = p00 + (p01 - p00) * b
         kd0 = d00 + (d01 - d00) * b
-        self.kp = kp = self.kp_min + self.kp_span * (kp0 + (p10 + (p11 - p10) * b - kp0) * a)   # Eq. 16
-        self.kd = kd = self.kd_min + self.kd_span * (kd0 + (d10 + (d11 - d10) * b - kd0) * a)
+        kp = self.kp_min + self.kp_span * (kp0 + (p10 + (p11 - p10) * b - kp0) * a)   # Eq. 16
+        kd = self.kd_min + self.kd_span * (kd0 + (d10 + (d11 - d10) * b - kd0) * a)
+        g = self.gains
+        g[0] = kp
+        g[1] = kd
         return kp * e - kd * rate

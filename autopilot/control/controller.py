@@ -12,12 +12,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..common.frames import wrap_pi
 from ..common.frames import GRAVITY_MPS2
 from ..common.messages import COURSE, MOTORS_IDLE, MOTORS_OFF, VELOCITY, ControlStatus
 from .airframe import QBALL_X4, Airframe
 from .attitude import FuzzyPD
 from .height import HeightPID
+from .kernel import compiled_for, kernel_config
 from .mixer import Mixer
 from .velocity import VelocityLoops
 
@@ -65,6 +68,9 @@ class Controller:
                                 cfg.hgt_climb_max_mps, cfg.hgt_descent_max_mps, cfg.hgt_accel_max_mps2)
         self.velocity = VelocityLoops(cfg.vel_kp, cfg.vel_ki, cfg.vel_lat_kp, math.radians(cfg.angle_max_deg))
         self.status = ControlStatus()
+        # the three laws' last gains in one array, which the compiled stage writes
+        self._gains = np.array([self.pitch.kp, self.pitch.kd, self.roll.kp, self.roll.kd, self.yaw.kp, self.yaw.kd])
+        self.pitch.gains, self.roll.gains, self.yaw.gains = self._gains[0:2], self._gains[2:4], self._gains[4:6]
         self.configure(cfg)
 
     def configure(self, cfg: ControlConfig) -> None:
@@ -77,6 +83,8 @@ class Controller:
                               cfg.hgt_climb_max_mps, cfg.hgt_descent_max_mps, cfg.hgt_accel_max_mps2)
         self.velocity.configure(cfg.vel_kp, cfg.vel_ki, cfg.vel_lat_kp, math.radians(cfg.angle_max_deg))
         self.mixer = Mixer(a.arm_m, a.cm_m, a.km_N, a.uc_max)
+        self._kcfg = np.array(kernel_config(self.pitch, self.roll, self.yaw, self.mixer))
+        self._kernel = compiled_for(self.pitch, self.roll, self.yaw, self.mixer)   # None: interpreted
 
     def reset(self) -> None:
         self.height.reset()
@@ -108,13 +116,27 @@ class Controller:
             uz = self.manual_thrust(sp.throttle, theta, phi)
         else:
             uz = self.height.thrust(dt, sp.z_m, sp.vz_mps, m.z, m.vz, theta, phi)
-        # Eq. 15-17
-        u_th = self.pitch.torque(theta_d - theta, m.theta_rate)
-        u_ph = self.roll.torque(phi_d - phi, m.phi_rate)
-        u_ps = self.yaw.torque(wrap_pi(psi_d - psi), m.psi_rate)
+        # Eq. 15-17 and the mixer: compiled (control/kernel.py), the same floats; NaN out
+        # (a NaN error or rate, where the torque raises) runs the interpreted path
+        kern = self._kernel
+        pwm = None
+        if kern is not None:
+            try:
+                e_ps = wrap_pi(psi_d - psi)
+            except ValueError:           # an infinite yaw: the interpreted path says so, in its order
+                e_ps = math.nan
+            pwm = kern(self._kcfg, self._gains, uz, theta_d - theta, m.theta_rate, phi_d - phi, m.phi_rate,
+                       e_ps, m.psi_rate)
+            if pwm[0] != pwm[0]:
+                pwm = None
+        if pwm is None:
+            u_th = self.pitch.torque(theta_d - theta, m.theta_rate)
+            u_ph = self.roll.torque(phi_d - phi, m.phi_rate)
+            u_ps = self.yaw.torque(wrap_pi(psi_d - psi), m.psi_rate)
+            pwm = self.mixer.mix(uz, u_th, u_ph, u_ps)
         st.theta_d, st.phi_d, st.psi_d, st.uz_N = theta_d, phi_d, psi_d, uz
-        st.pwm = self.mixer.mix(uz, u_th, u_ph, u_ps)
-        return st.pwm
+        st.pwm = pwm
+        return pwm
 
     def manual_thrust(self, throttle: float, theta: float, phi: float) -> float:
         """STABILIZE's throttle stick (0..1) -> the collective uz (N): mid stick the
