@@ -331,3 +331,42 @@ def test_battery_failsafe_with_a_state_held_for_100_ms_acts_as_with_a_new_state_
     assert len(log_h) >= 4
     if timer > 0:     # some levels came from a voltage timer, between two BatteryStates
         assert any(k % 25 for k, *_ in log_h)
+
+
+# -- guidance: the EKF's calls ---------------------------------------------------------------
+def test_cross_track_ekf_is_filterpy_called_with_a_fresh_measurement_each_time():
+    """The measurement written in place and the state kept as floats give the filter
+    filterpy gives with the arrays built at each call (the code before issue 13's h-speed2)."""
+    from filterpy.kalman import ExtendedKalmanFilter
+
+    from autopilot.common.frames import wrap_pi
+    from autopilot.guidance import ekf as ekf_mod
+    e = ekf_mod.CrossTrackEKF(0.05, 0.02, 0.3)
+    ref = ExtendedKalmanFilter(dim_x=2, dim_z=2)
+    ref.F, ref.P = np.eye(2), np.diag([25.0, 1.0])
+    ref.Q, ref.R = np.diag([0.05 ** 2, 0.02 ** 2]), np.eye(2) * 0.3 ** 2
+    rng = random.Random(17)
+    zs = []
+    for k in range(600):
+        va, vc = rng.gauss(4.0, 3.0), rng.gauss(0.0, 2.0)     # also backwards: the U < 0 fold
+        e.update(va, vc)
+        if k == 0:
+            ref.x = np.array([[math.hypot(va, vc)], [math.atan2(vc, va)]])
+        else:
+            ref.predict()
+            ref.update(np.array([[va], [vc]]), ekf_mod._H, ekf_mod._hx)
+            if ref.x[0, 0] < 0.0:
+                ref.x[0, 0] = -ref.x[0, 0]
+                ref.x[1, 0] += math.pi
+            ref.x[1, 0] = wrap_pi(ref.x[1, 0])
+            zs.append(e.kf.z)
+        if k % 97 == 5:
+            d = rng.uniform(-3.0, 3.0)
+            e.rebase(d)
+            ref.x[1, 0] = wrap_pi(ref.x[1, 0] + d)
+        assert (bits(e.Uf), bits(e.dpsi)) == (bits(float(ref.x[0, 0])), bits(float(ref.x[1, 0]))), k
+        assert type(e.Uf) is float and type(e.dpsi) is float
+        assert e.kf.x.tobytes() == ref.x.tobytes() and e.kf.P.tobytes() == ref.P.tobytes(), k
+    # filterpy's kf.z is its own copy of each measurement, not the array written in place
+    assert len({id(z) for z in zs}) == len(zs) and zs[-1] is not e._z
+    assert zs[0][0, 0] != zs[-1][0, 0]
