@@ -159,78 +159,79 @@ def test_fuzzy_pd_torque_is_eq15_with_the_gains_of_fuzzy_gains():
 def _attitude_kernel():
     k = control_kernel.attitude_kernel()
     if k is None:
-        pytest.skip("numba not in use (UQH_NO_NUMBA=1): the controller runs the interpreted torques and mixer")
+        pytest.skip("numba not in use (UQH_NO_NUMBA=1): the controller runs the interpreted stages")
     return k
 
 
-def _stage_objects():
-    cfg = ControlConfig()
-    a = cfg.airframe
-    pds = [FuzzyPD(*_fz(r)) for r in (cfg.pitch, cfg.roll, cfg.yaw)]
-    return pds, Mixer(a.arm_m, a.cm_m, a.km_N, a.uc_max)
+def test_the_compiled_control_stage_is_in_use_where_numba_is():
+    """A kernel that the check at first use refuses would make the tests below skip: with
+    numba installed (and UQH_NO_NUMBA unset) it must be the one in use."""
+    import os
+    pytest.importorskip("numba")
+    if os.environ.get("UQH_NO_NUMBA"):
+        pytest.skip("UQH_NO_NUMBA=1")
+    assert control_kernel.attitude_kernel() is control_kernel.stage
+    assert Controller()._kernel is control_kernel.stage
 
 
-def _stage_same(k, v):
-    """kernel(v) is the interpreted stage bit for bit, gains included; NaN from the
-    kernel only where the interpreted path raises or gives NaN itself."""
-    pds, mixer = _stage_objects()
-    c = np.array(control_kernel.kernel_config(*pds, mixer))
-    gains = np.zeros(6)
-    got = k(c, gains, *v)
-    try:
-        want = control_kernel.interpreted(*pds, mixer, *v)
-    except ValueError:
-        assert all(x != x for x in got), v
-        return False
-    if got[0] != got[0]:
-        assert want[0] != want[0], v
-        return False
-    assert list(map(bits, got)) == list(map(bits, want)), v
-    assert list(map(bits, gains)) == [bits(x) for pd in pds for x in (pd.kp, pd.kd)], v
-    return True
-
-
-def test_compiled_attitude_stage_is_the_interpreted_one_on_the_check_values():
+def test_compiled_control_stage_is_the_interpreted_one_on_the_check_values():
     k = _attitude_kernel()
-    compared = sum(_stage_same(k, v) for v in control_kernel.check_values())
-    assert compared > 700
+    objs = control_kernel.stage_objects()
+    r = [control_kernel.stage_same(k, v, objs) for v in control_kernel.check_values()]
+    assert False not in r
+    assert r.count(True) > 1000 and r.count(None) > 50     # compared, and handed over (NaN, inf)
 
 
-@settings(max_examples=400, deadline=None)
-@given(st.lists(st.one_of(st.floats(-50.0, 50.0), st.floats(allow_nan=True, allow_infinity=True),
-                          st.sampled_from(SPECIAL)), min_size=7, max_size=7))
-def test_compiled_attitude_stage_is_the_interpreted_one_on_any_values(v):
-    _stage_same(_attitude_kernel(), v)
+FLOAT = st.one_of(st.floats(-50.0, 50.0), st.floats(allow_nan=True, allow_infinity=True),
+                  st.sampled_from(control_kernel.SPECIAL))
 
 
-def test_compiled_attitude_stage_has_no_fused_multiply_add():
-    """The machine has FMA; numba without fastmath must not contract a * b + c (the kernel
-    compiled afresh from its source with the module's flags: cached code has no assembly)."""
+@settings(max_examples=500, deadline=None)
+@given(st.booleans(), st.lists(FLOAT, min_size=16, max_size=16))
+def test_compiled_control_stage_is_the_interpreted_one_on_any_values(height_on, v):
+    v[1] = 0.004 if v[1] != v[1] else v[1]        # (dt: any float, NaN included, is fine too)
+    assert control_kernel.stage_same(_attitude_kernel(), (height_on, *v)) is not False
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-1e4, 1e4), st.floats(-1e4, 1e4))
+def test_compiled_height_loop_cos_is_math_cos(theta, phi):
+    """The kernel's cos is the C library's, as math.cos: the bounded and the unbounded
+    branch at any tilt, hover state otherwise."""
+    v = (True, 0.0, 0.004, 10.0, 0.0, 10.0, 0.0, 0.5, 0.0, theta, 0.0, 0.0, phi, 0.0, 0.0, 0.0, 0.0)
+    assert control_kernel.stage_same(_attitude_kernel(), v) is True
+    v = (True, 0.0, 0.004, 30.0, 0.0, 10.0, 0.0, 0.5, 0.0, theta, 0.0, 0.0, phi, 0.0, 0.0, 0.0, 0.0)
+    assert control_kernel.stage_same(_attitude_kernel(), v) is True
+
+
+def test_compiled_control_stage_has_no_fused_multiply_add():
+    """numba without fastmath must not contract a * b + c: the kernel compiled afresh from
+    its source with the module's flags (cached code has no assembly to inspect)."""
     _attitude_kernel()
     from numba import njit
-    fresh = njit(cache=False, fastmath=False)(control_kernel.attitude_mix.py_func)
-    fresh(np.array(control_kernel.kernel_config(*_stage_objects()[0], _stage_objects()[1])), np.zeros(6),
-          12.0, 0.1, 0.2, -0.1, 0.3, 0.05, 0.0)
+    fresh = njit(cache=False, fastmath=False)(control_kernel.stage.py_func)
+    objs = control_kernel.stage_objects()
+    fresh(np.array(control_kernel.kernel_config(*objs)), np.zeros(6), *control_kernel.check_values()[0])
     asm = "".join(fresh.inspect_asm(sig) for sig in fresh.signatures).lower()
-    assert asm.count("mulsd") >= 30          # the torques' and the mixer's products are in it
+    assert asm.count("mulsd") >= 30          # the loops' and the mixer's products are in it
     assert "fma" not in asm
 
 
-def test_a_compiled_attitude_stage_that_disagrees_is_recompiled_then_refused(monkeypatch):
+def test_a_compiled_control_stage_that_disagrees_is_recompiled_then_refused(monkeypatch):
     real = _attitude_kernel()
 
     class Stale:                 # as a stale numba cache would: one value off in the last bit
         recompiled = 0
 
         def __call__(self, *v):
-            r = real(*v)
-            return (math.nextafter(r[0], math.inf),) + r[1:]
+            uz, zi, pwm = real(*v)
+            return math.nextafter(uz, math.inf), zi, pwm
 
         def recompile(self):
             self.recompiled += 1
 
     stale = Stale()
-    monkeypatch.setattr(control_kernel, "attitude_mix", stale)
+    monkeypatch.setattr(control_kernel, "stage", stale)
     monkeypatch.setattr(control_kernel, "_KERNEL", [])
     with pytest.warns(RuntimeWarning, match="interpreted"):
         assert control_kernel.attitude_kernel() is None
@@ -238,36 +239,69 @@ def test_a_compiled_attitude_stage_that_disagrees_is_recompiled_then_refused(mon
     assert Controller()._kernel is None
 
 
-def test_a_replaced_mixer_or_torque_turns_the_compiled_stage_off(monkeypatch):
+def test_a_replaced_mixer_torque_or_height_loop_turns_the_compiled_stage_off(monkeypatch):
+    from autopilot.control.height import HeightPID
     _attitude_kernel()
     assert Controller()._kernel is not None
-    monkeypatch.setattr(Mixer, "mix", lambda self, *u: (0.5,) * 4)
-    assert Controller()._kernel is None
-    monkeypatch.undo()
-    monkeypatch.setattr(FuzzyPD, "torque", lambda self, e, rate: 0.0)
-    assert Controller()._kernel is None
+    for cls, name, f in ((Mixer, "mix", lambda self, *u: (0.5,) * 4), (FuzzyPD, "torque", lambda self, e, r: 0.0),
+                         (HeightPID, "thrust", lambda self, *a: 10.0)):
+        monkeypatch.setattr(cls, name, f)
+        assert Controller()._kernel is None, name
+        monkeypatch.undo()
 
 
-def test_the_controller_raises_as_the_interpreted_torque_on_a_nan_rate_or_an_infinite_yaw():
+def _two_controllers():
+    a, b = Controller(), Controller()
+    b._kernel = None
+    return a, b
+
+
+def test_the_controller_raises_as_the_interpreted_one_on_a_nan_rate_or_an_infinite_angle():
     _attitude_kernel()
-    for field, value in (("theta_rate", math.nan), ("psi_rate", math.nan), ("psi", math.inf)):
+    for field, value in (("theta_rate", math.nan), ("psi_rate", math.nan), ("psi", math.inf),
+                         ("theta", math.inf), ("phi", -math.inf)):
         msgs = []
-        for compiled in (True, False):
-            c = Controller()
-            if not compiled:
-                c._kernel = None
+        for c in _two_controllers():
             sp = Setpoint()
             sp.motors, sp.horizontal, sp.speed_mps, sp.z_m = MOTORS_RUN, COURSE, 3.0, 10.0
-            m = Measurement(0.0, 0.0, 0.0, 10.0, 1.0, 0.0, 0.0, 0.01, 0.02, 0.3, 0.01, 0.02, 0.03)
+            m = Measurement(0.0, 0.0, 0.0, 9.0, 1.0, 0.0, 0.0, 0.01, 0.02, 0.3, 0.01, 0.02, 0.03)
             c.step(sp, m, 0.004)
             setattr(m, field, value)
             with pytest.raises(ValueError) as ei:
                 c.step(sp, m, 0.004)
-            msgs.append(str(ei.value))
+            msgs.append((str(ei.value), bits(c.height.z_int)))
         assert msgs[0] == msgs[1], field
 
 
-def test_run_scenario_is_the_same_with_the_compiled_and_the_interpreted_attitude_stage(monkeypatch):
+def test_the_controller_is_the_same_compiled_and_interpreted_in_every_horizontal_and_vertical_mode():
+    _attitude_kernel()
+    from autopilot.common.messages import ATTITUDE, VELOCITY
+    rng = random.Random(5)
+    (a, b), n = _two_controllers(), 0
+    for k in range(3000):
+        sp = Setpoint()
+        sp.motors = MOTORS_RUN
+        sp.horizontal = (COURSE, VELOCITY, ATTITUDE)[k // 50 % 3]
+        sp.vertical = k // 150 % 2 == 1
+        sp.speed_mps, sp.course_rad, sp.yaw_rad = rng.uniform(0, 15), rng.uniform(-4, 4), rng.uniform(-4, 4)
+        sp.vx_mps, sp.vy_mps, sp.theta_d_rad, sp.phi_d_rad = (rng.gauss(0, 5), rng.gauss(0, 5), rng.gauss(0, 0.3),
+                                                             rng.gauss(0, 0.3))
+        sp.z_m, sp.vz_mps, sp.throttle = rng.uniform(0, 40), rng.gauss(0, 1), rng.uniform(-0.2, 1.2)
+        m = Measurement(k * 0.004, 0.0, 0.0, rng.uniform(0, 40), rng.gauss(0, 5), rng.gauss(0, 5), rng.gauss(0, 2),
+                        rng.gauss(0, 0.3), rng.gauss(0, 0.3), rng.uniform(-4, 4), rng.gauss(0, 1), rng.gauss(0, 1),
+                        rng.gauss(0, 1))
+        pa, pb = a.step(sp, m, 0.004), b.step(sp, m, 0.004)
+        assert list(map(bits, pa)) == list(map(bits, pb)), k
+        for x, y in ((a.status, b.status),):
+            assert [bits(v) for v in (x.theta_d, x.phi_d, x.psi_d, x.uz_N)] == \
+                [bits(v) for v in (y.theta_d, y.phi_d, y.psi_d, y.uz_N)], k
+        assert bits(a.height.z_int) == bits(b.height.z_int), k
+        assert [bits(pd.kp) for pd in (a.pitch, a.roll, a.yaw)] == [bits(pd.kp) for pd in (b.pitch, b.roll, b.yaw)]
+        n += a.height.z_int != 0.0
+    assert n > 500                       # the integrator ran
+
+
+def test_run_scenario_is_the_same_with_the_compiled_and_the_interpreted_control_stage(monkeypatch):
     _attitude_kernel()
     scn = dataclasses.replace(load_scenario("paper-2-noisy"), duration=12.0)
     a = run_scenario(scn, seed=3)

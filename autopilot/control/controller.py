@@ -83,8 +83,8 @@ class Controller:
                               cfg.hgt_climb_max_mps, cfg.hgt_descent_max_mps, cfg.hgt_accel_max_mps2)
         self.velocity.configure(cfg.vel_kp, cfg.vel_ki, cfg.vel_lat_kp, math.radians(cfg.angle_max_deg))
         self.mixer = Mixer(a.arm_m, a.cm_m, a.km_N, a.uc_max)
-        self._kcfg = np.array(kernel_config(self.pitch, self.roll, self.yaw, self.mixer))
-        self._kernel = compiled_for(self.pitch, self.roll, self.yaw, self.mixer)   # None: interpreted
+        self._kcfg = np.array(kernel_config(self.pitch, self.roll, self.yaw, self.mixer, self.height))
+        self._kernel = compiled_for(self.pitch, self.roll, self.yaw, self.mixer, self.height)   # None: interpreted
 
     def reset(self) -> None:
         self.height.reset()
@@ -112,31 +112,35 @@ class Controller:
         else:                        # ATTITUDE: a pilot's lean angles (guidance/pilot.py)
             theta_d, phi_d = sp.theta_d_rad, sp.phi_d_rad
         psi_d = sp.yaw_rad
+        kern = self._kernel
+        if kern is not None:
+            # the height loop, Eq. 15-17 and the mixer compiled (control/kernel.py): the
+            # same floats; NaN out (where the interpreted code raises, or meets a NaN)
+            # runs the interpreted path below
+            h = self.height
+            if sp.vertical:
+                uz, zi, pwm = kern(self._kcfg, self._gains, False, self.manual_thrust(sp.throttle, theta, phi), dt,
+                                   0.0, 0.0, 0.0, 0.0, h.z_int, theta_d, theta, m.theta_rate, phi_d, phi,
+                                   m.phi_rate, psi_d, psi, m.psi_rate)
+            else:
+                uz, zi, pwm = kern(self._kcfg, self._gains, True, 0.0, dt, sp.z_m, sp.vz_mps, m.z, m.vz, h.z_int,
+                                   theta_d, theta, m.theta_rate, phi_d, phi, m.phi_rate, psi_d, psi, m.psi_rate)
+            if pwm[0] == pwm[0]:
+                h.z_int = zi
+                st.theta_d, st.phi_d, st.psi_d, st.uz_N = theta_d, phi_d, psi_d, uz
+                st.pwm = pwm
+                return pwm
         if sp.vertical:              # THRUST: STABILIZE's throttle stick
             uz = self.manual_thrust(sp.throttle, theta, phi)
         else:
             uz = self.height.thrust(dt, sp.z_m, sp.vz_mps, m.z, m.vz, theta, phi)
-        # Eq. 15-17 and the mixer: compiled (control/kernel.py), the same floats; NaN out
-        # (a NaN error or rate, where the torque raises) runs the interpreted path
-        kern = self._kernel
-        pwm = None
-        if kern is not None:
-            try:
-                e_ps = wrap_pi(psi_d - psi)
-            except ValueError:           # an infinite yaw: the interpreted path says so, in its order
-                e_ps = math.nan
-            pwm = kern(self._kcfg, self._gains, uz, theta_d - theta, m.theta_rate, phi_d - phi, m.phi_rate,
-                       e_ps, m.psi_rate)
-            if pwm[0] != pwm[0]:
-                pwm = None
-        if pwm is None:
-            u_th = self.pitch.torque(theta_d - theta, m.theta_rate)
-            u_ph = self.roll.torque(phi_d - phi, m.phi_rate)
-            u_ps = self.yaw.torque(wrap_pi(psi_d - psi), m.psi_rate)
-            pwm = self.mixer.mix(uz, u_th, u_ph, u_ps)
+        # Eq. 15-17
+        u_th = self.pitch.torque(theta_d - theta, m.theta_rate)
+        u_ph = self.roll.torque(phi_d - phi, m.phi_rate)
+        u_ps = self.yaw.torque(wrap_pi(psi_d - psi), m.psi_rate)
         st.theta_d, st.phi_d, st.psi_d, st.uz_N = theta_d, phi_d, psi_d, uz
-        st.pwm = pwm
-        return pwm
+        st.pwm = self.mixer.mix(uz, u_th, u_ph, u_ps)
+        return st.pwm
 
     def manual_thrust(self, throttle: float, theta: float, phi: float) -> float:
         """STABILIZE's throttle stick (0..1) -> the collective uz (N): mid stick the

@@ -18,12 +18,15 @@ import random
 import struct
 import warnings
 
+from ..common.frames import wrap_pi
 from .attitude import _CELLS, FuzzyPD
+from .height import HeightPID
 from .mixer import Mixer
 
 # cfg layout: per axis (pitch, roll, yaw) e_range, inv_e, inv_de, kp_min, kp_span,
-# kd_min, kd_span; then the mixer's u_max, 2 L, 4 Cm, 1 / u_max
-N_CFG = 25
+# kd_min, kd_span; the mixer's u_max, 2 L, 4 Cm, 1 / u_max; the height loop's kp, ki,
+# kd, imax, weight, v_up, v_dn, f_max, kpv
+N_CFG = 34
 
 try:  # pragma: no cover - exercised by whichever branch the machine has
     if os.environ.get("UQH_NO_NUMBA"):
@@ -34,11 +37,13 @@ except ImportError:  # pragma: no cover
     njit = None
 
 
-def kernel_config(pitch: FuzzyPD, roll: FuzzyPD, yaw: FuzzyPD, mixer: Mixer) -> list:
+def kernel_config(pitch: FuzzyPD, roll: FuzzyPD, yaw: FuzzyPD, mixer: Mixer, height: HeightPID) -> list:
     out = []
     for pd in (pitch, roll, yaw):
         out += [pd.e_range, pd.inv_e, pd.inv_de, pd.kp_min, pd.kp_span, pd.kd_min, pd.kd_span]
-    return out + [mixer.u_max, mixer._l2, mixer._c4, mixer._k]
+    h = height
+    return out + [mixer.u_max, mixer._l2, mixer._c4, mixer._k,
+                  h.kp, h.ki, h.kd, h.imax, h.weight, h.v_up, h.v_dn, h.f_max, h.kpv]
 
 
 if njit is not None:
@@ -143,47 +148,119 @@ if njit is not None:
         return (a + ut + bb) * k, (a - ut + bb) * k, (a + ur - bb) * k, (a - ur - bb) * k
 
 
+    @_jit
+    def _wrap_pi(a):
+        # frames.wrap_pi: fmod is exact, so np.fmod is math.fmod (NaN for an infinite
+        # angle, where math.fmod raises: the interpreted path then runs)
+        a = np.fmod(a + math.pi, 2.0 * math.pi)
+        if a <= 0.0:
+            a += 2.0 * math.pi
+        return a - math.pi
+
+    @_jit
+    def _thrust(c, dt, z_d, vz_d, z, vz, z_int, theta, phi):
+        # HeightPID.thrust line for line -> (uz, z_int); cos is the C library's, as
+        # CPython's math.cos (the caller refuses the infinite angles math.cos raises on)
+        kp = c[25]
+        kd = c[27]
+        imax = c[28]
+        v_up = c[30]
+        v_dn = c[31]
+        e = z_d - z
+        f = kp * e + kd * (vz_d - vz)
+        fm = c[32]
+        v = vz_d + c[33] * e
+        bounded = v > v_up or v < -v_dn or f > fm or f < -fm
+        if not bounded:
+            z_int = z_int + c[26] * e * dt
+            if z_int > imax:
+                z_int = imax
+            elif z_int < -imax:
+                z_int = -imax
+        ct = math.cos(theta) * math.cos(phi)
+        ct = ct if ct > 0.5 else 0.5
+        if bounded:
+            v = v_up if v > v_up else (-v_dn if v < -v_dn else v)
+            f = kd * (v - vz)
+            f = fm if f > fm else (-fm if f < -fm else f)
+            return (c[29] + f + z_int) / ct, z_int
+        return (c[29] + kp * e + z_int + kd * (vz_d - vz)) / ct, z_int
+
+    @_jit
+    def stage(c, gains, height_on, uz, dt, z_d, vz_d, z, vz, z_int, theta_d, theta, r_th, phi_d, phi, r_ph,
+              psi_d, psi, r_ps):
+        """Controller.step from the attitude targets on: (uz, z_int, pwm) with uz the
+        height loop's (height_on) or the given one; pwm NaN x 4 when the interpreted
+        path must decide (then nothing here has been kept but the gains, which it
+        writes again)."""
+        nan = math.nan
+        if height_on:
+            if math.isinf(theta) or math.isinf(phi):
+                return nan, nan, (nan, nan, nan, nan)
+            uz, z_int = _thrust(c, dt, z_d, vz_d, z, vz, z_int, theta, phi)
+        e_ps = _wrap_pi(psi_d - psi)
+        if e_ps != e_ps:
+            return nan, nan, (nan, nan, nan, nan)
+        return uz, z_int, attitude_mix(c, gains, uz, theta_d - theta, r_th, phi_d - phi, r_ph, e_ps, r_ps)
+
+
 # the interpreted definitions the kernel reproduces (a test that replaces one of them,
 # e.g. to fly another mixer, gets the interpreted path: see compiled_for)
-_TORQUE, _MIX = FuzzyPD.torque, Mixer.mix
+_TORQUE, _MIX, _THRUST = FuzzyPD.torque, Mixer.mix, HeightPID.thrust
 
 
-def interpreted(pitch, roll, yaw, mixer, uz, e_th, r_th, e_ph, r_ph, e_ps, r_ps):
-    """What the kernel computes, by the interpreted classes."""
-    return _MIX(mixer, uz, _TORQUE(pitch, e_th, r_th), _TORQUE(roll, e_ph, r_ph), _TORQUE(yaw, e_ps, r_ps))
+def interpreted(pitch, roll, yaw, mixer, height, height_on, uz, dt, z_d, vz_d, z, vz, z_int, theta_d, theta,
+                r_th, phi_d, phi, r_ph, psi_d, psi, r_ps):
+    """What stage computes, by the interpreted classes (height.z_int is set to z_int
+    first), in Controller.step's order."""
+    if height_on:
+        height.z_int = z_int
+        uz = _THRUST(height, dt, z_d, vz_d, z, vz, theta, phi)
+        z_int = height.z_int
+    u_th = _TORQUE(pitch, theta_d - theta, r_th)
+    u_ph = _TORQUE(roll, phi_d - phi, r_ph)
+    u_ps = _TORQUE(yaw, wrap_pi(psi_d - psi), r_ps)
+    return uz, z_int, _MIX(mixer, uz, u_th, u_ph, u_ps)
 
 
-def compiled_for(pitch, roll, yaw, mixer):
-    """The kernel, if these objects compute what it does (their classes' own torque and
-    mix), else None."""
+def compiled_for(pitch, roll, yaw, mixer, height):
+    """The kernel, if these objects compute what it does (their classes' own torque,
+    mix and thrust), else None."""
     for pd in (pitch, roll, yaw):
         if type(pd).torque is not _TORQUE:
             return None
-    if type(mixer).mix is not _MIX:
+    if type(mixer).mix is not _MIX or type(height).thrust is not _THRUST:
         return None
     return attitude_kernel()
 
 
-SPECIAL = (0.0, -0.0, 1e-300, -1e-300, 0.3, -0.3, 1.0, -1.0, 1.5, -1.5, 1e300, -1e300,
-           math.inf, -math.inf, math.nan)
+SPECIAL = (0.0, -0.0, 1e-300, -1e-300, 0.3, -0.3, 1.0, -1.0, 1.5, -1.5, 3.5, -3.5, math.pi, -math.pi,
+           1e300, -1e300, math.inf, -math.inf, math.nan)
 
 
 def check_values():
-    """Inputs (uz, e_th, r_th, e_ph, r_ph, e_ps, r_ps) the kernel must reproduce the
-    interpreted path on: seeded random states around hover and the fuzzy universes'
-    edges, saturating demands, and special values (signed zeros, huge, inf, NaN)."""
+    """Inputs (height_on, uz, dt, z_d, vz_d, z, vz, z_int, theta_d, theta, r_th, phi_d, phi,
+    r_ph, psi_d, psi, r_ps) the kernel must reproduce the interpreted path on: seeded
+    random states around hover, the height loop's bounds and the fuzzy universes' edges,
+    saturating demands, and special values (signed zeros, huge, inf, NaN)."""
     rng = random.Random(20261222)
     out = []
-    for _ in range(400):
-        out.append((rng.uniform(-5.0, 30.0),) + tuple(rng.gauss(0.0, 1.0) * rng.choice((0.01, 0.3, 2.0, 50.0))
-                                                     for _ in range(6)))
-    for _ in range(400):
-        out.append(tuple(rng.choice(SPECIAL) if rng.random() < 0.5 else rng.gauss(0.0, 0.5) for _ in range(7)))
+
+    def state(scale):
+        return (rng.uniform(-5.0, 30.0), 0.004, rng.uniform(0.0, 40.0), rng.gauss(0.0, 2.0),
+                rng.uniform(0.0, 40.0), rng.gauss(0.0, 2.0), rng.uniform(-3.5, 3.5)) + \
+            tuple(rng.gauss(0.0, 1.0) * scale() for _ in range(9))
+    for _ in range(600):
+        out.append((rng.random() < 0.8,) + state(lambda: rng.choice((0.01, 0.3, 2.0, 50.0))))
+    for _ in range(600):
+        v = [rng.choice(SPECIAL) if rng.random() < 0.3 else x for x in state(lambda: 1.0)]
+        out.append((rng.random() < 0.8,) + tuple(v))
     # the cell boundaries of the fuzzy grid: e, de on the set centres exactly
     for i in range(7):
         for j in range(7):
             e = (i / 3.0 - 1.0) * 0.3
-            out.append((12.0, e, -(j / 3.0 - 1.0) * 1.5, -e, (j / 3.0 - 1.0) * 1.5, e, (j / 3.0 - 1.0)))
+            out.append((True, 0.0, 0.004, 10.0, 0.0, 10.0 + i, -j * 0.5, 0.5, e, 0.0, -(j / 3.0 - 1.0) * 1.5,
+                        -e, 0.0, (j / 3.0 - 1.0) * 1.5, e, 0.0, (j / 3.0 - 1.0)))
     return out
 
 
@@ -191,47 +268,58 @@ def _bits(x):
     return "nan" if x != x else struct.pack("<d", x)
 
 
-def kernel_matches(kernel) -> bool:
-    """The kernel against the interpreted classes on check_values(), bit for bit (the
-    sign of zero counts; where the kernel gives NaN the interpreted path runs anyway)."""
+def stage_objects(cfg=None):
+    """The interpreted pitch, roll, yaw, mixer and height loop of a ControlConfig."""
     from .controller import ControlConfig, _fz
-    cfg = ControlConfig()
+    cfg = cfg or ControlConfig()
     a = cfg.airframe
     pds = [FuzzyPD(*_fz(r)) for r in (cfg.pitch, cfg.roll, cfg.yaw)]
-    mixer = Mixer(a.arm_m, a.cm_m, a.km_N, a.uc_max)
-    c = np.array(kernel_config(*pds, mixer))
+    height = HeightPID(cfg.hgt_kp, cfg.hgt_ki, cfg.hgt_kd, cfg.hgt_imax_N, a.mass_kg, cfg.hgt_climb_max_mps,
+                       cfg.hgt_descent_max_mps, cfg.hgt_accel_max_mps2)
+    return pds + [Mixer(a.arm_m, a.cm_m, a.km_N, a.uc_max), height]
+
+
+def stage_same(kernel, v, objs=None):
+    """kernel on v against the interpreted stage, bit for bit (the sign of zero counts):
+    True when equal, False when they differ, None where the kernel hands over (NaN out),
+    which must be where the interpreted path raises or gives NaN itself."""
+    objs = objs or stage_objects()
+    pitch, roll, yaw, mixer, height = objs
+    c = np.array(kernel_config(*objs))
     gains = np.zeros(6)
-    for v in check_values():
-        got = kernel(c, gains, *v)
-        if got[0] != got[0]:
-            continue
-        try:
-            want = interpreted(*pds, mixer, *v)
-        except ValueError:
-            return False
-        if list(map(_bits, got)) != list(map(_bits, want)):
-            return False
-        if list(map(_bits, gains)) != list(map(_bits, (pds[0].kp, pds[0].kd, pds[1].kp, pds[1].kd,
-                                                         pds[2].kp, pds[2].kd))):
-            return False
-    return True
+    uz, zi, pwm = kernel(c, gains, *v)
+    try:
+        want = interpreted(*objs, *v)
+    except ValueError:
+        return None if pwm[0] != pwm[0] else False
+    if pwm[0] != pwm[0]:
+        return None if want[2][0] != want[2][0] else False
+    if list(map(_bits, (uz, zi) + pwm)) != list(map(_bits, want[:2] + want[2])):
+        return False
+    return list(map(_bits, gains)) == [_bits(x) for pd in (pitch, roll, yaw) for x in (pd.kp, pd.kd)]
+
+
+def kernel_matches(kernel) -> bool:
+    """The kernel against the interpreted classes on check_values()."""
+    objs = stage_objects()
+    return all(stage_same(kernel, v, objs) is not False for v in check_values())
 
 
 _KERNEL = []
 
 
 def attitude_kernel():
-    """attitude_mix compiled (or loaded from numba's cache) and checked, at the first
+    """stage compiled (or loaded from numba's cache) and checked, at the first
     call; None without numba or when it does not reproduce the interpreted path."""
     if not _KERNEL:
         k = None
         if njit is not None:
-            if kernel_matches(attitude_mix):
-                k = attitude_mix
+            if kernel_matches(stage):
+                k = stage
             else:
-                attitude_mix.recompile()
-                if kernel_matches(attitude_mix):
-                    k = attitude_mix
+                stage.recompile()
+                if kernel_matches(stage):
+                    k = stage
                 else:
                     warnings.warn("the compiled attitude stage differs from the interpreted one; using the "
                                   "interpreted (same flight, slower)", RuntimeWarning, stacklevel=2)
