@@ -1,14 +1,17 @@
-"""The 250 Hz attitude stage compiled (issue 13): the three fuzzy-PD torques (Eq. 15-17,
-FuzzyPD.torque) and the mixer (Mixer.mix) as one numba function, ~5 us less per step
-than the interpreted calls.
+"""The 250 Hz control stage compiled (issue 13): from the attitude targets on, the
+height loop (HeightPID.thrust, Eq. 14), the three fuzzy-PD torques (Eq. 15-17,
+FuzzyPD.torque) and the mixer (Mixer.mix) as one numba function `stage`, ~8 us less
+per step than the interpreted calls (paper-2: 3454 -> 2640 opcodes per step).
 
 Bit for bit the interpreted code: the same IEEE operations (+ - * /, comparisons,
-int() of a value in [0, 6]) in the same order, no fastmath (no fused multiply-add),
-no libm function. Where the interpreted code raises (int(NaN): a NaN error or rate) or
-meets a NaN, the kernel returns NaN and the controller runs the interpreted path,
-which then does exactly what it always did. The kernel is checked against the
-interpreted code at its first use (numba's cache does not follow edits of attitude.py
-or mixer.py): on any difference, or without numba (UQH_NO_NUMBA=1), it is not used.
+int() of a value in [0, 6], fmod, which is exact) in the same order, no fastmath (no
+fused multiply-add); the one libm function, cos, is the C library's that CPython's
+math.cos calls. Where the interpreted code raises (int(NaN): a NaN error or rate;
+math.cos or math.fmod of an infinite angle) or meets a NaN, the kernel returns NaN
+and the controller runs the interpreted path, which then does exactly what it always
+did. The kernel is checked against the interpreted classes at its first use (numba's
+cache does not follow edits of attitude.py, height.py or mixer.py): on any difference,
+or without numba (UQH_NO_NUMBA=1), it is not used.
 """
 from __future__ import annotations
 
