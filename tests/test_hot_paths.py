@@ -404,3 +404,17 @@ def test_cross_track_ekf_is_filterpy_called_with_a_fresh_measurement_each_time()
     # filterpy's kf.z is its own copy of each measurement, not the array written in place
     assert len({id(z) for z in zs}) == len(zs) and zs[-1] is not e._z
     assert zs[0][0, 0] != zs[-1][0, 0]
+
+
+def test_the_autopilot_alone_does_not_load_numba_for_the_control_stage():
+    """The autopilot process does not pay numba's start for the compiled stage: a
+    Controller built where numba is not loaded flies the interpreted classes."""
+    import os
+    import subprocess
+    import sys
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    code = ("import sys; from autopilot.control.controller import Controller; c = Controller(); "
+            "print('numba' in sys.modules, c._kernel is None)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True,
+                         cwd=root, env=dict(os.environ, PYTHONPATH=root))
+    assert out.stdout.split() == ["False", "True"]

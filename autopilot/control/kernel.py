@@ -19,7 +19,10 @@ import math
 import os
 import random
 import struct
+import sys
 import warnings
+
+import numpy as np
 
 from ..common.frames import wrap_pi
 from .attitude import _CELLS, FuzzyPD
@@ -31,14 +34,6 @@ from .mixer import Mixer
 # kd, imax, weight, v_up, v_dn, f_max, kpv
 N_CFG = 34
 
-try:  # pragma: no cover - exercised by whichever branch the machine has
-    if os.environ.get("UQH_NO_NUMBA"):
-        raise ImportError
-    import numpy as np
-    from numba import njit
-except ImportError:  # pragma: no cover
-    njit = None
-
 
 def kernel_config(pitch: FuzzyPD, roll: FuzzyPD, yaw: FuzzyPD, mixer: Mixer, height: HeightPID) -> list:
     out = []
@@ -49,162 +44,160 @@ def kernel_config(pitch: FuzzyPD, roll: FuzzyPD, yaw: FuzzyPD, mixer: Mixer, hei
                   h.kp, h.ki, h.kd, h.imax, h.weight, h.v_up, h.v_dn, h.f_max, h.kpv]
 
 
-if njit is not None:
-    _jit = njit(cache=True, fastmath=False)
-    _C = np.array(_CELLS, dtype=np.float64)
-
-    @_jit
-    def _torque(e, rate, c, o, gains, g):
-        # FuzzyPD.torque, line for line; NaN out where int() would meet a NaN
-        e_range = c[o]
-        if e > e_range:
-            e = e_range
-        elif e < -e_range:
-            e = -e_range
-        fe = (e * c[o + 1] + 1.0) * 3.0
-        fd = (-rate * c[o + 2] + 1.0) * 3.0
-        fe = 0.0 if fe < 0.0 else (6.0 if fe > 6.0 else fe)
-        fd = 0.0 if fd < 0.0 else (6.0 if fd > 6.0 else fd)
-        if fe != fe or fd != fd:
-            return math.nan
-        i = int(fe)
-        j = int(fd)
-        if i > 5:
-            i = 5
-        if j > 5:
-            j = 5
-        a = fe - i
-        b = fd - j
-        k = i * 6 + j
-        p00, p01, p10, p11 = _C[k, 0], _C[k, 1], _C[k, 2], _C[k, 3]
-        d00, d01, d10, d11 = _C[k, 4], _C[k, 5], _C[k, 6], _C[k, 7]
-        kp0 = p00 + (p01 - p00) * b
-        kd0 = d00 + (d01 - d00) * b
-        kp = c[o + 3] + c[o + 4] * (kp0 + (p10 + (p11 - p10) * b - kp0) * a)
-        kd = c[o + 5] + c[o + 6] * (kd0 + (d10 + (d11 - d10) * b - kd0) * a)
-        gains[g] = kp
-        gains[g + 1] = kd
-        return kp * e - kd * rate
-
-    @_jit
-    def attitude_mix(c, gains, uz, e_th, r_th, e_ph, r_ph, e_ps, r_ps):
-        """-> Mixer.mix(uz, pitch.torque(e_th, r_th), roll.torque(...), yaw.torque(...)),
-        the gains written to gains[0:6] (pitch kp, kd, roll, yaw); NaN x 4 when the
-        interpreted path must decide."""
-        nan = math.nan
-        u_th = _torque(e_th, r_th, c, 0, gains, 0)
-        if u_th != u_th:
-            return nan, nan, nan, nan
-        u_ph = _torque(e_ph, r_ph, c, 7, gains, 2)
-        if u_ph != u_ph:
-            return nan, nan, nan, nan
-        u_ps = _torque(e_ps, r_ps, c, 14, gains, 4)
-        if u_ps != u_ps:
-            return nan, nan, nan, nan
-        # Mixer.mix, line for line
-        umax = c[21]
-        l2 = c[22]
-        c4 = c[23]
-        if 0.0 > uz:
-            uz = 0.0
-        hi = 4.0 * umax
-        if hi < uz:
-            uz = hi
-        a = 0.25 * uz
-        t = u_th / l2
-        r = u_ph / l2
-        half = 0.5 * umax
-        nhalf = -half
-        if nhalf > t:
-            t = nhalf
-        if half < t:
-            t = half
-        if nhalf > r:
-            r = nhalf
-        if half < r:
-            r = half
-        at = abs(t)
-        ar = abs(r)
-        need = ar if ar > at else at
-        if need > a:
-            a = need
-        if umax - need < a:
-            a = umax - need
-        b = u_ps / c4
-        p = umax - (a + at)
-        q = a - ar
-        b_hi = q if q < p else p
-        p = a - at
-        q = umax - (a + ar)
-        b_lo = -(q if q < p else p)
-        if b_hi >= b_lo:
-            if b_lo > b:
-                b = b_lo
-            if b_hi < b:
-                b = b_hi
-        else:
-            b = 0.0
-        ut = (l2 * t) / l2
-        ur = (l2 * r) / l2
-        bb = (c4 * b) / c4
-        k = c[24]
-        return (a + ut + bb) * k, (a - ut + bb) * k, (a + ur - bb) * k, (a - ur - bb) * k
+# The kernel's functions, compiled by _compile (the interpreted classes are the definitions)
+_C = np.array(_CELLS, dtype=np.float64)   # (a global: numba freezes it in the code)
 
 
-    @_jit
-    def _wrap_pi(a):
-        # frames.wrap_pi: fmod is exact, so np.fmod is math.fmod (NaN for an infinite
-        # angle, where math.fmod raises: the interpreted path then runs)
-        a = np.fmod(a + math.pi, 2.0 * math.pi)
-        if a <= 0.0:
-            a += 2.0 * math.pi
-        return a - math.pi
+def _torque(e, rate, c, o, gains, g):
+    # FuzzyPD.torque, line for line; NaN out where int() would meet a NaN
+    e_range = c[o]
+    if e > e_range:
+        e = e_range
+    elif e < -e_range:
+        e = -e_range
+    fe = (e * c[o + 1] + 1.0) * 3.0
+    fd = (-rate * c[o + 2] + 1.0) * 3.0
+    fe = 0.0 if fe < 0.0 else (6.0 if fe > 6.0 else fe)
+    fd = 0.0 if fd < 0.0 else (6.0 if fd > 6.0 else fd)
+    if fe != fe or fd != fd:
+        return math.nan
+    i = int(fe)
+    j = int(fd)
+    if i > 5:
+        i = 5
+    if j > 5:
+        j = 5
+    a = fe - i
+    b = fd - j
+    k = i * 6 + j
+    p00, p01, p10, p11 = _C[k, 0], _C[k, 1], _C[k, 2], _C[k, 3]
+    d00, d01, d10, d11 = _C[k, 4], _C[k, 5], _C[k, 6], _C[k, 7]
+    kp0 = p00 + (p01 - p00) * b
+    kd0 = d00 + (d01 - d00) * b
+    kp = c[o + 3] + c[o + 4] * (kp0 + (p10 + (p11 - p10) * b - kp0) * a)
+    kd = c[o + 5] + c[o + 6] * (kd0 + (d10 + (d11 - d10) * b - kd0) * a)
+    gains[g] = kp
+    gains[g + 1] = kd
+    return kp * e - kd * rate
 
-    @_jit
-    def _thrust(c, dt, z_d, vz_d, z, vz, z_int, theta, phi):
-        # HeightPID.thrust line for line -> (uz, z_int); cos is the C library's, as
-        # CPython's math.cos (the caller refuses the infinite angles math.cos raises on)
-        kp = c[25]
-        kd = c[27]
-        imax = c[28]
-        v_up = c[30]
-        v_dn = c[31]
-        e = z_d - z
-        f = kp * e + kd * (vz_d - vz)
-        fm = c[32]
-        v = vz_d + c[33] * e
-        bounded = v > v_up or v < -v_dn or f > fm or f < -fm
-        if not bounded:
-            z_int = z_int + c[26] * e * dt
-            if z_int > imax:
-                z_int = imax
-            elif z_int < -imax:
-                z_int = -imax
-        ct = math.cos(theta) * math.cos(phi)
-        ct = ct if ct > 0.5 else 0.5
-        if bounded:
-            v = v_up if v > v_up else (-v_dn if v < -v_dn else v)
-            f = kd * (v - vz)
-            f = fm if f > fm else (-fm if f < -fm else f)
-            return (c[29] + f + z_int) / ct, z_int
-        return (c[29] + kp * e + z_int + kd * (vz_d - vz)) / ct, z_int
 
-    @_jit
-    def stage(c, gains, height_on, uz, dt, z_d, vz_d, z, vz, z_int, theta_d, theta, r_th, phi_d, phi, r_ph,
-              psi_d, psi, r_ps):
-        """Controller.step from the attitude targets on: (uz, z_int, pwm) with uz the
-        height loop's (height_on) or the given one; pwm NaN x 4 when the interpreted
-        path must decide (then nothing here has been kept but the gains, which it
-        writes again)."""
-        nan = math.nan
-        if height_on:
-            if math.isinf(theta) or math.isinf(phi):
-                return nan, nan, (nan, nan, nan, nan)
-            uz, z_int = _thrust(c, dt, z_d, vz_d, z, vz, z_int, theta, phi)
-        e_ps = _wrap_pi(psi_d - psi)
-        if e_ps != e_ps:
+def attitude_mix(c, gains, uz, e_th, r_th, e_ph, r_ph, e_ps, r_ps):
+    """-> Mixer.mix(uz, pitch.torque(e_th, r_th), roll.torque(...), yaw.torque(...)),
+    the gains written to gains[0:6] (pitch kp, kd, roll, yaw); NaN x 4 when the
+    interpreted path must decide."""
+    nan = math.nan
+    u_th = _torque(e_th, r_th, c, 0, gains, 0)
+    if u_th != u_th:
+        return nan, nan, nan, nan
+    u_ph = _torque(e_ph, r_ph, c, 7, gains, 2)
+    if u_ph != u_ph:
+        return nan, nan, nan, nan
+    u_ps = _torque(e_ps, r_ps, c, 14, gains, 4)
+    if u_ps != u_ps:
+        return nan, nan, nan, nan
+    # Mixer.mix, line for line
+    umax = c[21]
+    l2 = c[22]
+    c4 = c[23]
+    if 0.0 > uz:
+        uz = 0.0
+    hi = 4.0 * umax
+    if hi < uz:
+        uz = hi
+    a = 0.25 * uz
+    t = u_th / l2
+    r = u_ph / l2
+    half = 0.5 * umax
+    nhalf = -half
+    if nhalf > t:
+        t = nhalf
+    if half < t:
+        t = half
+    if nhalf > r:
+        r = nhalf
+    if half < r:
+        r = half
+    at = abs(t)
+    ar = abs(r)
+    need = ar if ar > at else at
+    if need > a:
+        a = need
+    if umax - need < a:
+        a = umax - need
+    b = u_ps / c4
+    p = umax - (a + at)
+    q = a - ar
+    b_hi = q if q < p else p
+    p = a - at
+    q = umax - (a + ar)
+    b_lo = -(q if q < p else p)
+    if b_hi >= b_lo:
+        if b_lo > b:
+            b = b_lo
+        if b_hi < b:
+            b = b_hi
+    else:
+        b = 0.0
+    ut = (l2 * t) / l2
+    ur = (l2 * r) / l2
+    bb = (c4 * b) / c4
+    k = c[24]
+    return (a + ut + bb) * k, (a - ut + bb) * k, (a + ur - bb) * k, (a - ur - bb) * k
+
+
+def _wrap_pi(a):
+    # frames.wrap_pi: fmod is exact, so np.fmod is math.fmod (NaN for an infinite
+    # angle, where math.fmod raises: the interpreted path then runs)
+    a = np.fmod(a + math.pi, 2.0 * math.pi)
+    if a <= 0.0:
+        a += 2.0 * math.pi
+    return a - math.pi
+
+
+def _thrust(c, dt, z_d, vz_d, z, vz, z_int, theta, phi):
+    # HeightPID.thrust line for line -> (uz, z_int); cos is the C library's, as
+    # CPython's math.cos (the caller refuses the infinite angles math.cos raises on)
+    kp = c[25]
+    kd = c[27]
+    imax = c[28]
+    v_up = c[30]
+    v_dn = c[31]
+    e = z_d - z
+    f = kp * e + kd * (vz_d - vz)
+    fm = c[32]
+    v = vz_d + c[33] * e
+    bounded = v > v_up or v < -v_dn or f > fm or f < -fm
+    if not bounded:
+        z_int = z_int + c[26] * e * dt
+        if z_int > imax:
+            z_int = imax
+        elif z_int < -imax:
+            z_int = -imax
+    ct = math.cos(theta) * math.cos(phi)
+    ct = ct if ct > 0.5 else 0.5
+    if bounded:
+        v = v_up if v > v_up else (-v_dn if v < -v_dn else v)
+        f = kd * (v - vz)
+        f = fm if f > fm else (-fm if f < -fm else f)
+        return (c[29] + f + z_int) / ct, z_int
+    return (c[29] + kp * e + z_int + kd * (vz_d - vz)) / ct, z_int
+
+
+def stage(c, gains, height_on, uz, dt, z_d, vz_d, z, vz, z_int, theta_d, theta, r_th, phi_d, phi, r_ph,
+          psi_d, psi, r_ps):
+    """Controller.step from the attitude targets on: (uz, z_int, pwm) with uz the
+    height loop's (height_on) or the given one; pwm NaN x 4 when the interpreted
+    path must decide (then nothing here has been kept but the gains, which it
+    writes again)."""
+    nan = math.nan
+    if height_on:
+        if math.isinf(theta) or math.isinf(phi):
             return nan, nan, (nan, nan, nan, nan)
-        return uz, z_int, attitude_mix(c, gains, uz, theta_d - theta, r_th, phi_d - phi, r_ph, e_ps, r_ps)
+        uz, z_int = _thrust(c, dt, z_d, vz_d, z, vz, z_int, theta, phi)
+    e_ps = _wrap_pi(psi_d - psi)
+    if e_ps != e_ps:
+        return nan, nan, (nan, nan, nan, nan)
+    return uz, z_int, attitude_mix(c, gains, uz, theta_d - theta, r_th, phi_d - phi, r_ph, e_ps, r_ps)
 
 
 # the interpreted definitions the kernel reproduces (a test that replaces one of them,
@@ -309,14 +302,31 @@ def kernel_matches(kernel) -> bool:
 
 
 _KERNEL = []
+_COMPILED = []
+
+
+def _compile():
+    """The kernel's functions jitted, once (numba resolves the callees as the module's
+    globals, so they are replaced by their dispatchers); cached on disk by numba."""
+    if not _COMPILED:
+        from numba import njit
+        jit = njit(cache=True, fastmath=False)
+        g = globals()
+        for name in ("_torque", "attitude_mix", "_wrap_pi", "_thrust", "stage"):
+            g[name] = jit(g[name])
+        _COMPILED.append(True)
 
 
 def attitude_kernel():
-    """stage compiled (or loaded from numba's cache) and checked, at the first
-    call; None without numba or when it does not reproduce the interpreted path."""
+    """stage compiled (or loaded from numba's cache) and checked, at the first call;
+    None without numba, with UQH_NO_NUMBA=1, or when it does not reproduce the
+    interpreted path. Only in a process that has loaded numba already (`uqh-sitl run`
+    and campaign workers, for the plant's kernel): the autopilot process alone does not
+    pay numba's start (~1-3 s, ~130 MB) for ~5 us per step."""
     if not _KERNEL:
         k = None
-        if njit is not None:
+        if not os.environ.get("UQH_NO_NUMBA") and "numba" in sys.modules:
+            _compile()
             if kernel_matches(stage):
                 k = stage
             else:
@@ -324,7 +334,7 @@ def attitude_kernel():
                 if kernel_matches(stage):
                     k = stage
                 else:
-                    warnings.warn("the compiled attitude stage differs from the interpreted one; using the "
+                    warnings.warn("the compiled control stage differs from the interpreted one; using the "
                                   "interpreted (same flight, slower)", RuntimeWarning, stacklevel=2)
         _KERNEL.append(k)
     return _KERNEL[0]
