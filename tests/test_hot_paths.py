@@ -187,10 +187,9 @@ FLOAT = st.one_of(st.floats(-50.0, 50.0), st.floats(allow_nan=True, allow_infini
 
 
 @settings(max_examples=500, deadline=None)
-@given(st.booleans(), st.lists(FLOAT, min_size=16, max_size=16))
-def test_compiled_control_stage_is_the_interpreted_one_on_any_values(height_on, v):
-    v[1] = 0.004 if v[1] != v[1] else v[1]        # (dt: any float, NaN included, is fine too)
-    assert control_kernel.stage_same(_attitude_kernel(), (height_on, *v)) is not False
+@given(st.booleans(), st.booleans(), st.lists(FLOAT, min_size=16, max_size=16))
+def test_compiled_control_stage_is_the_interpreted_one_on_any_values(height_on, tilt_on, v):
+    assert control_kernel.stage_same(_attitude_kernel(), (height_on, tilt_on, *v)) is not False
 
 
 @settings(max_examples=300, deadline=None)
@@ -198,10 +197,20 @@ def test_compiled_control_stage_is_the_interpreted_one_on_any_values(height_on, 
 def test_compiled_height_loop_cos_is_math_cos(theta, phi):
     """The kernel's cos is the C library's, as math.cos: the bounded and the unbounded
     branch at any tilt, hover state otherwise."""
-    v = (True, 0.0, 0.004, 10.0, 0.0, 10.0, 0.0, 0.5, 0.0, theta, 0.0, 0.0, phi, 0.0, 0.0, 0.0, 0.0)
+    v = (True, False, 0.0, 0.004, 10.0, 0.0, 10.0, 0.0, 0.5, 0.0, theta, 0.0, 0.0, phi, 0.0, 0.0, 0.0, 0.0)
     assert control_kernel.stage_same(_attitude_kernel(), v) is True
-    v = (True, 0.0, 0.004, 30.0, 0.0, 10.0, 0.0, 0.5, 0.0, theta, 0.0, 0.0, phi, 0.0, 0.0, 0.0, 0.0)
+    v = (True, False, 0.0, 0.004, 30.0, 0.0, 10.0, 0.0, 0.5, 0.0, theta, 0.0, 0.0, phi, 0.0, 0.0, 0.0, 0.0)
     assert control_kernel.stage_same(_attitude_kernel(), v) is True
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-1e6, 1e6), st.floats(-1e6, 1e6))
+def test_compiled_attitude_targets_atan2_is_math_atan2(ax, ay):
+    """The kernel's atan2, cos and sqrt are math's: the attitude targets of any
+    acceleration, within and beyond the tilt limit, signed zeros included."""
+    for a, b in ((ax, ay), (ax * 1e-3, ay * 1e-3), (-0.0, ay), (ax, -0.0)):
+        v = (True, True, 0.0, 0.004, 10.0, 0.0, 10.0, 0.0, 0.5, a, 0.0, 0.0, b, 0.0, 0.0, 0.0, 0.0, 0.0)
+        assert control_kernel.stage_same(_attitude_kernel(), v) is True
 
 
 def test_compiled_control_stage_has_no_fused_multiply_add():
@@ -224,8 +233,8 @@ def test_a_compiled_control_stage_that_disagrees_is_recompiled_then_refused(monk
         recompiled = 0
 
         def __call__(self, *v):
-            uz, zi, pwm = real(*v)
-            return math.nextafter(uz, math.inf), zi, pwm
+            uz, zi, th, ph, pwm = real(*v)
+            return math.nextafter(uz, math.inf), zi, th, ph, pwm
 
         def recompile(self):
             self.recompiled += 1
@@ -239,12 +248,14 @@ def test_a_compiled_control_stage_that_disagrees_is_recompiled_then_refused(monk
     assert Controller()._kernel is None
 
 
-def test_a_replaced_mixer_torque_or_height_loop_turns_the_compiled_stage_off(monkeypatch):
+def test_a_replaced_mixer_torque_height_or_tilt_turns_the_compiled_stage_off(monkeypatch):
     from autopilot.control.height import HeightPID
+    from autopilot.control.velocity import VelocityLoops
     _attitude_kernel()
     assert Controller()._kernel is not None
     for cls, name, f in ((Mixer, "mix", lambda self, *u: (0.5,) * 4), (FuzzyPD, "torque", lambda self, e, r: 0.0),
-                         (HeightPID, "thrust", lambda self, *a: 10.0)):
+                         (HeightPID, "thrust", lambda self, *a: 10.0),
+                         (VelocityLoops, "attitude_targets", lambda self, ax, ay: (0.0, 0.0))):
         monkeypatch.setattr(cls, name, f)
         assert Controller()._kernel is None, name
         monkeypatch.undo()

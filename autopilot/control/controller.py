@@ -83,8 +83,9 @@ class Controller:
                               cfg.hgt_climb_max_mps, cfg.hgt_descent_max_mps, cfg.hgt_accel_max_mps2)
         self.velocity.configure(cfg.vel_kp, cfg.vel_ki, cfg.vel_lat_kp, math.radians(cfg.angle_max_deg))
         self.mixer = Mixer(a.arm_m, a.cm_m, a.km_N, a.uc_max)
-        self._kcfg = np.array(kernel_config(self.pitch, self.roll, self.yaw, self.mixer, self.height))
-        self._kernel = compiled_for(self.pitch, self.roll, self.yaw, self.mixer, self.height)   # None: interpreted
+        objs = (self.pitch, self.roll, self.yaw, self.mixer, self.height, self.velocity)
+        self._kcfg = np.array(kernel_config(*objs))
+        self._kernel = compiled_for(*objs)      # None: the interpreted classes
 
     def reset(self) -> None:
         self.height.reset()
@@ -103,33 +104,35 @@ class Controller:
             return IDLE_PWM
         vel = self.velocity
         theta, phi, psi = m.theta, m.phi, m.psi
-        if sp.horizontal == COURSE:
+        hz = sp.horizontal
+        if hz == COURSE:
             ax, ay = vel.cruise_accel(dt, sp.speed_mps, sp.course_rad, m.vx, m.vy, psi, sp.accel_fwd_mps2)
-            theta_d, phi_d = vel.attitude_targets(ax, ay)
-        elif sp.horizontal == VELOCITY:
+        elif hz == VELOCITY:
             ax, ay = vel.hold_accel(sp.vx_mps, sp.vy_mps, m.vx, m.vy, psi)
-            theta_d, phi_d = vel.attitude_targets(ax, ay)
         else:                        # ATTITUDE: a pilot's lean angles (guidance/pilot.py)
-            theta_d, phi_d = sp.theta_d_rad, sp.phi_d_rad
+            ax, ay = sp.theta_d_rad, sp.phi_d_rad
+        tilt = hz == COURSE or hz == VELOCITY
         psi_d = sp.yaw_rad
         kern = self._kernel
         if kern is not None:
-            # the height loop, Eq. 15-17 and the mixer compiled (control/kernel.py): the
-            # same floats; NaN out (where the interpreted code raises, or meets a NaN)
-            # runs the interpreted path below
+            # the attitude targets, the height loop, Eq. 15-17 and the mixer compiled
+            # (control/kernel.py): the same floats; NaN out (where the interpreted code
+            # raises, or meets a NaN) runs the interpreted path below
             h = self.height
             if sp.vertical:
-                uz, zi, pwm = kern(self._kcfg, self._gains, False, self.manual_thrust(sp.throttle, theta, phi), dt,
-                                   0.0, 0.0, 0.0, 0.0, h.z_int, theta_d, theta, m.theta_rate, phi_d, phi,
-                                   m.phi_rate, psi_d, psi, m.psi_rate)
+                uz, zi, theta_d, phi_d, pwm = kern(
+                    self._kcfg, self._gains, False, tilt, self.manual_thrust(sp.throttle, theta, phi), dt,
+                    0.0, 0.0, 0.0, 0.0, h.z_int, ax, theta, m.theta_rate, ay, phi, m.phi_rate, psi_d, psi, m.psi_rate)
             else:
-                uz, zi, pwm = kern(self._kcfg, self._gains, True, 0.0, dt, sp.z_m, sp.vz_mps, m.z, m.vz, h.z_int,
-                                   theta_d, theta, m.theta_rate, phi_d, phi, m.phi_rate, psi_d, psi, m.psi_rate)
+                uz, zi, theta_d, phi_d, pwm = kern(
+                    self._kcfg, self._gains, True, tilt, 0.0, dt, sp.z_m, sp.vz_mps, m.z, m.vz, h.z_int,
+                    ax, theta, m.theta_rate, ay, phi, m.phi_rate, psi_d, psi, m.psi_rate)
             if pwm[0] == pwm[0]:
                 h.z_int = zi
                 st.theta_d, st.phi_d, st.psi_d, st.uz_N = theta_d, phi_d, psi_d, uz
                 st.pwm = pwm
                 return pwm
+        theta_d, phi_d = vel.attitude_targets(ax, ay) if tilt else (ax, ay)
         if sp.vertical:              # THRUST: STABILIZE's throttle stick
             uz = self.manual_thrust(sp.throttle, theta, phi)
         else:

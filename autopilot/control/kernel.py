@@ -1,17 +1,19 @@
-"""The 250 Hz control stage compiled (issue 13): from the attitude targets on, the
-height loop (HeightPID.thrust, Eq. 14), the three fuzzy-PD torques (Eq. 15-17,
-FuzzyPD.torque) and the mixer (Mixer.mix) as one numba function `stage`, ~8 us less
-per step than the interpreted calls (paper-2: 3454 -> 2640 opcodes per step).
+"""The 250 Hz control stage compiled (issue 13): from the horizontal acceleration on,
+the attitude targets (VelocityLoops.attitude_targets), the height loop
+(HeightPID.thrust, Eq. 14), the three fuzzy-PD torques (Eq. 15-17, FuzzyPD.torque) and
+the mixer (Mixer.mix) as one numba function `stage` (paper-2: 3454 -> 2600 opcodes
+per step, and their C work).
 
-Bit for bit the interpreted code: the same IEEE operations (+ - * /, comparisons,
-int() of a value in [0, 6], fmod, which is exact) in the same order, no fastmath (no
-fused multiply-add); the one libm function, cos, is the C library's that CPython's
-math.cos calls. Where the interpreted code raises (int(NaN): a NaN error or rate;
-math.cos or math.fmod of an infinite angle) or meets a NaN, the kernel returns NaN
-and the controller runs the interpreted path, which then does exactly what it always
-did. The kernel is checked against the interpreted classes at its first use (numba's
-cache does not follow edits of attitude.py, height.py or mixer.py): on any difference,
-or without numba (UQH_NO_NUMBA=1), it is not used.
+Bit for bit the interpreted code: the same IEEE operations (+ - * /, sqrt,
+comparisons, int() of a value in [0, 6], fmod, which is exact) in the same order, no
+fastmath (no fused multiply-add); the libm functions, cos and atan2, are the C
+library's that CPython's math.cos and math.atan2 call (atan2's special cases in
+CPython are C99's, as the C library's). Where the interpreted code raises (int(NaN):
+a NaN error or rate; math.cos or math.fmod of an infinite angle) or meets a NaN, the
+kernel returns NaN and the controller runs the interpreted path, which then does
+exactly what it always did. The kernel is checked against the interpreted classes at
+its first use (numba's cache does not follow edits of the classes): on any
+difference, or without numba (UQH_NO_NUMBA=1), it is not used.
 """
 from __future__ import annotations
 
@@ -24,24 +26,26 @@ import warnings
 
 import numpy as np
 
-from ..common.frames import wrap_pi
+from ..common.frames import GRAVITY_MPS2, wrap_pi
 from .attitude import _CELLS, FuzzyPD
 from .height import HeightPID
 from .mixer import Mixer
+from .velocity import VelocityLoops
 
 # cfg layout: per axis (pitch, roll, yaw) e_range, inv_e, inv_de, kp_min, kp_span,
 # kd_min, kd_span; the mixer's u_max, 2 L, 4 Cm, 1 / u_max; the height loop's kp, ki,
-# kd, imax, weight, v_up, v_dn, f_max, kpv
-N_CFG = 34
+# kd, imax, weight, v_up, v_dn, f_max, kpv; the velocity loops' a_lim and g
+N_CFG = 36
 
 
-def kernel_config(pitch: FuzzyPD, roll: FuzzyPD, yaw: FuzzyPD, mixer: Mixer, height: HeightPID) -> list:
+def kernel_config(pitch: FuzzyPD, roll: FuzzyPD, yaw: FuzzyPD, mixer: Mixer, height: HeightPID,
+                  vel: VelocityLoops) -> list:
     out = []
     for pd in (pitch, roll, yaw):
         out += [pd.e_range, pd.inv_e, pd.inv_de, pd.kp_min, pd.kp_span, pd.kd_min, pd.kd_span]
     h = height
     return out + [mixer.u_max, mixer._l2, mixer._c4, mixer._k,
-                  h.kp, h.ki, h.kd, h.imax, h.weight, h.v_up, h.v_dn, h.f_max, h.kpv]
+                  h.kp, h.ki, h.kd, h.imax, h.weight, h.v_up, h.v_dn, h.f_max, h.kpv, vel.a_lim, GRAVITY_MPS2]
 
 
 # The kernel's functions, compiled by _compile (the interpreted classes are the definitions)
@@ -183,32 +187,52 @@ def _thrust(c, dt, z_d, vz_d, z, vz, z_int, theta, phi):
     return (c[29] + kp * e + z_int + kd * (vz_d - vz)) / ct, z_int
 
 
-def stage(c, gains, height_on, uz, dt, z_d, vz_d, z, vz, z_int, theta_d, theta, r_th, phi_d, phi, r_ph,
+def _tilt(c, ax_fwd, ay_right):
+    # VelocityLoops.attitude_targets line for line; sqrt is IEEE's, atan2 and cos the C
+    # library's, as CPython's math.atan2 (whose own special cases are C99's) and math.cos
+    g = c[35]
+    a2 = ax_fwd * ax_fwd + ay_right * ay_right
+    a_lim = c[34]
+    if a2 > a_lim * a_lim:
+        k = a_lim / math.sqrt(a2)
+        ax_fwd *= k
+        ay_right *= k
+    th = math.atan2(ax_fwd, g)
+    return th, math.atan2(ay_right * math.cos(th), g)
+
+
+def stage(c, gains, height_on, tilt_on, uz, dt, z_d, vz_d, z, vz, z_int, theta_d, theta, r_th, phi_d, phi, r_ph,
           psi_d, psi, r_ps):
-    """Controller.step from the attitude targets on: (uz, z_int, pwm) with uz the
-    height loop's (height_on) or the given one; pwm NaN x 4 when the interpreted
-    path must decide (then nothing here has been kept but the gains, which it
-    writes again)."""
+    """Controller.step from the horizontal acceleration on: (uz, z_int, theta_d, phi_d,
+    pwm); theta_d, phi_d the attitude targets of the acceleration (theta_d, phi_d) when
+    tilt_on, else as given; uz the height loop's (height_on) or the given one; pwm NaN x 4
+    when the interpreted path must decide (then nothing here has been kept but the
+    gains, which it writes again)."""
     nan = math.nan
+    if tilt_on:
+        theta_d, phi_d = _tilt(c, theta_d, phi_d)
     if height_on:
         if math.isinf(theta) or math.isinf(phi):
-            return nan, nan, (nan, nan, nan, nan)
+            return nan, nan, nan, nan, (nan, nan, nan, nan)
         uz, z_int = _thrust(c, dt, z_d, vz_d, z, vz, z_int, theta, phi)
     e_ps = _wrap_pi(psi_d - psi)
     if e_ps != e_ps:
-        return nan, nan, (nan, nan, nan, nan)
-    return uz, z_int, attitude_mix(c, gains, uz, theta_d - theta, r_th, phi_d - phi, r_ph, e_ps, r_ps)
+        return nan, nan, nan, nan, (nan, nan, nan, nan)
+    return uz, z_int, theta_d, phi_d, attitude_mix(c, gains, uz, theta_d - theta, r_th, phi_d - phi, r_ph, e_ps,
+                                                   r_ps)
 
 
 # the interpreted definitions the kernel reproduces (a test that replaces one of them,
 # e.g. to fly another mixer, gets the interpreted path: see compiled_for)
-_TORQUE, _MIX, _THRUST = FuzzyPD.torque, Mixer.mix, HeightPID.thrust
+_TORQUE, _MIX, _THRUST, _TILT = FuzzyPD.torque, Mixer.mix, HeightPID.thrust, VelocityLoops.attitude_targets
 
 
-def interpreted(pitch, roll, yaw, mixer, height, height_on, uz, dt, z_d, vz_d, z, vz, z_int, theta_d, theta,
-                r_th, phi_d, phi, r_ph, psi_d, psi, r_ps):
+def interpreted(pitch, roll, yaw, mixer, height, vel, height_on, tilt_on, uz, dt, z_d, vz_d, z, vz, z_int, theta_d,
+                theta, r_th, phi_d, phi, r_ph, psi_d, psi, r_ps):
     """What stage computes, by the interpreted classes (height.z_int is set to z_int
     first), in Controller.step's order."""
+    if tilt_on:
+        theta_d, phi_d = _TILT(vel, theta_d, phi_d)
     if height_on:
         height.z_int = z_int
         uz = _THRUST(height, dt, z_d, vz_d, z, vz, theta, phi)
@@ -216,16 +240,16 @@ def interpreted(pitch, roll, yaw, mixer, height, height_on, uz, dt, z_d, vz_d, z
     u_th = _TORQUE(pitch, theta_d - theta, r_th)
     u_ph = _TORQUE(roll, phi_d - phi, r_ph)
     u_ps = _TORQUE(yaw, wrap_pi(psi_d - psi), r_ps)
-    return uz, z_int, _MIX(mixer, uz, u_th, u_ph, u_ps)
+    return uz, z_int, theta_d, phi_d, _MIX(mixer, uz, u_th, u_ph, u_ps)
 
 
-def compiled_for(pitch, roll, yaw, mixer, height):
+def compiled_for(pitch, roll, yaw, mixer, height, vel):
     """The kernel, if these objects compute what it does (their classes' own torque,
-    mix and thrust), else None."""
+    mix, thrust and attitude_targets), else None."""
     for pd in (pitch, roll, yaw):
         if type(pd).torque is not _TORQUE:
             return None
-    if type(mixer).mix is not _MIX or type(height).thrust is not _THRUST:
+    if type(mixer).mix is not _MIX or type(height).thrust is not _THRUST or type(vel).attitude_targets is not _TILT:
         return None
     return attitude_kernel()
 
@@ -235,7 +259,7 @@ SPECIAL = (0.0, -0.0, 1e-300, -1e-300, 0.3, -0.3, 1.0, -1.0, 1.5, -1.5, 3.5, -3.
 
 
 def check_values():
-    """Inputs (height_on, uz, dt, z_d, vz_d, z, vz, z_int, theta_d, theta, r_th, phi_d, phi,
+    """Inputs (height_on, tilt_on, uz, dt, z_d, vz_d, z, vz, z_int, theta_d, theta, r_th, phi_d, phi,
     r_ph, psi_d, psi, r_ps) the kernel must reproduce the interpreted path on: seeded
     random states around hover, the height loop's bounds and the fuzzy universes' edges,
     saturating demands, and special values (signed zeros, huge, inf, NaN)."""
@@ -247,16 +271,22 @@ def check_values():
                 rng.uniform(0.0, 40.0), rng.gauss(0.0, 2.0), rng.uniform(-3.5, 3.5)) + \
             tuple(rng.gauss(0.0, 1.0) * scale() for _ in range(9))
     for _ in range(600):
-        out.append((rng.random() < 0.8,) + state(lambda: rng.choice((0.01, 0.3, 2.0, 50.0))))
+        out.append((rng.random() < 0.8, rng.random() < 0.7) + state(lambda: rng.choice((0.01, 0.3, 2.0, 50.0))))
     for _ in range(600):
         v = [rng.choice(SPECIAL) if rng.random() < 0.3 else x for x in state(lambda: 1.0)]
-        out.append((rng.random() < 0.8,) + tuple(v))
+        out.append((rng.random() < 0.8, rng.random() < 0.7) + tuple(v))
     # the cell boundaries of the fuzzy grid: e, de on the set centres exactly
     for i in range(7):
         for j in range(7):
             e = (i / 3.0 - 1.0) * 0.3
-            out.append((True, 0.0, 0.004, 10.0, 0.0, 10.0 + i, -j * 0.5, 0.5, e, 0.0, -(j / 3.0 - 1.0) * 1.5,
+            out.append((True, False, 0.0, 0.004, 10.0, 0.0, 10.0 + i, -j * 0.5, 0.5, e, 0.0, -(j / 3.0 - 1.0) * 1.5,
                         -e, 0.0, (j / 3.0 - 1.0) * 1.5, e, 0.0, (j / 3.0 - 1.0)))
+    # the tilt limit: accelerations at, below and beyond g tan(ANGLE_MAX), any direction
+    for _ in range(100):
+        a, d = rng.choice((0.5, 0.999999, 1.0, 1.000001, 3.0)) * 9.81 * math.tan(math.radians(35.0)), \
+            rng.uniform(-math.pi, math.pi)
+        out.append((True, True, 0.0, 0.004, 10.0, 0.0, 10.0, 0.0, 0.0, a * math.cos(d), 0.1, 0.0,
+                    a * math.sin(d), -0.1, 0.0, 0.3, 0.2, 0.0))
     return out
 
 
@@ -265,14 +295,15 @@ def _bits(x):
 
 
 def stage_objects(cfg=None):
-    """The interpreted pitch, roll, yaw, mixer and height loop of a ControlConfig."""
+    """The interpreted pitch, roll, yaw, mixer, height loop and velocity loops of a ControlConfig."""
     from .controller import ControlConfig, _fz
     cfg = cfg or ControlConfig()
     a = cfg.airframe
     pds = [FuzzyPD(*_fz(r)) for r in (cfg.pitch, cfg.roll, cfg.yaw)]
     height = HeightPID(cfg.hgt_kp, cfg.hgt_ki, cfg.hgt_kd, cfg.hgt_imax_N, a.mass_kg, cfg.hgt_climb_max_mps,
                        cfg.hgt_descent_max_mps, cfg.hgt_accel_max_mps2)
-    return pds + [Mixer(a.arm_m, a.cm_m, a.km_N, a.uc_max), height]
+    vel = VelocityLoops(cfg.vel_kp, cfg.vel_ki, cfg.vel_lat_kp, math.radians(cfg.angle_max_deg))
+    return pds + [Mixer(a.arm_m, a.cm_m, a.km_N, a.uc_max), height, vel]
 
 
 def stage_same(kernel, v, objs=None):
@@ -280,17 +311,18 @@ def stage_same(kernel, v, objs=None):
     True when equal, False when they differ, None where the kernel hands over (NaN out),
     which must be where the interpreted path raises or gives NaN itself."""
     objs = objs or stage_objects()
-    pitch, roll, yaw, mixer, height = objs
+    pitch, roll, yaw = objs[:3]
     c = np.array(kernel_config(*objs))
     gains = np.zeros(6)
-    uz, zi, pwm = kernel(c, gains, *v)
+    got = kernel(c, gains, *v)
+    pwm = got[4]
     try:
         want = interpreted(*objs, *v)
     except ValueError:
         return None if pwm[0] != pwm[0] else False
     if pwm[0] != pwm[0]:
-        return None if want[2][0] != want[2][0] else False
-    if list(map(_bits, (uz, zi) + pwm)) != list(map(_bits, want[:2] + want[2])):
+        return None if want[4][0] != want[4][0] else False
+    if list(map(_bits, got[:4] + pwm)) != list(map(_bits, want[:4] + want[4])):
         return False
     return list(map(_bits, gains)) == [_bits(x) for pd in (pitch, roll, yaw) for x in (pd.kp, pd.kd)]
 
@@ -312,7 +344,7 @@ def _compile():
         from numba import njit
         jit = njit(cache=True, fastmath=False)
         g = globals()
-        for name in ("_torque", "attitude_mix", "_wrap_pi", "_thrust", "stage"):
+        for name in ("_torque", "attitude_mix", "_wrap_pi", "_thrust", "_tilt", "stage"):
             g[name] = jit(g[name])
         _COMPILED.append(True)
 
