@@ -179,17 +179,24 @@ def test_compiled_control_stage_is_the_interpreted_one_on_the_check_values():
     objs = control_kernel.stage_objects()
     r = [control_kernel.stage_same(k, v, objs) for v in control_kernel.check_values()]
     assert False not in r
-    assert r.count(True) > 1000 and r.count(None) > 50     # compared, and handed over (NaN, inf)
+    assert r.count(True) > 1500 and r.count(None) > 50     # compared, and handed over (NaN, inf)
 
 
 FLOAT = st.one_of(st.floats(-50.0, 50.0), st.floats(allow_nan=True, allow_infinity=True),
                   st.sampled_from(control_kernel.SPECIAL))
 
 
+def _stage_row(height_on, horizontal, st16, cruise5, u_int=0.0, turn_sign=0.0):
+    vx, vy = cruise5[2], cruise5[3]
+    return (height_on, horizontal, *st16, *cruise5, math.hypot(vx, vy), u_int, turn_sign)
+
+
 @settings(max_examples=500, deadline=None)
-@given(st.booleans(), st.booleans(), st.lists(FLOAT, min_size=16, max_size=16))
-def test_compiled_control_stage_is_the_interpreted_one_on_any_values(height_on, tilt_on, v):
-    assert control_kernel.stage_same(_attitude_kernel(), (height_on, tilt_on, *v)) is not False
+@given(st.booleans(), st.sampled_from((0, 1, 2)), st.lists(FLOAT, min_size=16, max_size=16),
+       st.lists(FLOAT, min_size=6, max_size=6), st.sampled_from((-1.0, 0.0, 1.0)))
+def test_compiled_control_stage_is_the_interpreted_one_on_any_values(height_on, horizontal, v, cr, turn_sign):
+    row = _stage_row(height_on, horizontal, v, cr[:5], cr[5], turn_sign)
+    assert control_kernel.stage_same(_attitude_kernel(), row) is not False
 
 
 @settings(max_examples=300, deadline=None)
@@ -197,9 +204,11 @@ def test_compiled_control_stage_is_the_interpreted_one_on_any_values(height_on, 
 def test_compiled_height_loop_cos_is_math_cos(theta, phi):
     """The kernel's cos is the C library's, as math.cos: the bounded and the unbounded
     branch at any tilt, hover state otherwise."""
-    v = (True, False, 0.0, 0.004, 10.0, 0.0, 10.0, 0.0, 0.5, 0.0, theta, 0.0, 0.0, phi, 0.0, 0.0, 0.0, 0.0)
+    v = _stage_row(True, 2, (0.0, 0.004, 10.0, 0.0, 10.0, 0.0, 0.5, 0.0, theta, 0.0, 0.0, phi, 0.0, 0.0, 0.0, 0.0),
+                   (0.0,) * 5)
     assert control_kernel.stage_same(_attitude_kernel(), v) is True
-    v = (True, False, 0.0, 0.004, 30.0, 0.0, 10.0, 0.0, 0.5, 0.0, theta, 0.0, 0.0, phi, 0.0, 0.0, 0.0, 0.0)
+    v = _stage_row(True, 2, (0.0, 0.004, 30.0, 0.0, 10.0, 0.0, 0.5, 0.0, theta, 0.0, 0.0, phi, 0.0, 0.0, 0.0, 0.0),
+                   (0.0,) * 5)
     assert control_kernel.stage_same(_attitude_kernel(), v) is True
 
 
@@ -209,7 +218,20 @@ def test_compiled_attitude_targets_atan2_is_math_atan2(ax, ay):
     """The kernel's atan2, cos and sqrt are math's: the attitude targets of any
     acceleration, within and beyond the tilt limit, signed zeros included."""
     for a, b in ((ax, ay), (ax * 1e-3, ay * 1e-3), (-0.0, ay), (ax, -0.0)):
-        v = (True, True, 0.0, 0.004, 10.0, 0.0, 10.0, 0.0, 0.5, a, 0.0, 0.0, b, 0.0, 0.0, 0.0, 0.0, 0.0)
+        v = _stage_row(True, 1, (0.0, 0.004, 10.0, 0.0, 10.0, 0.0, 0.5, a, 0.0, 0.0, b, 0.0, 0.0, 0.0, 0.0, 0.0),
+                       (0.0,) * 5)
+        assert control_kernel.stage_same(_attitude_kernel(), v) is True
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(0.0, 20.0), st.floats(-7.0, 7.0), st.floats(-20.0, 20.0), st.floats(-20.0, 20.0),
+       st.floats(-3.0, 3.0), st.floats(-1.0, 1.0), st.sampled_from((-1.0, 0.0, 1.0)), st.floats(-7.0, 7.0))
+def test_compiled_course_loop_is_cruise_accel(U_ref, course, vx, vy, a_ff, u_int, turn_sign, psi):
+    """The course loop at any speed (below and above 2 m/s), course, state and heading:
+    atan2, cos, sin and the yaw wrap are math's."""
+    for k in (1.0, 0.05):
+        v = _stage_row(True, 0, (0.0, 0.004, 10.0, 0.0, 10.0, 0.0, 0.5, 0.0, 0.02, 0.0, 0.0, -0.01, 0.0, psi + 0.1,
+                                 psi, 0.0), (U_ref, course, vx * k, vy * k, a_ff), u_int, turn_sign)
         assert control_kernel.stage_same(_attitude_kernel(), v) is True
 
 
@@ -233,8 +255,8 @@ def test_a_compiled_control_stage_that_disagrees_is_recompiled_then_refused(monk
         recompiled = 0
 
         def __call__(self, *v):
-            uz, zi, th, ph, pwm = real(*v)
-            return math.nextafter(uz, math.inf), zi, th, ph, pwm
+            r = real(*v)
+            return (math.nextafter(r[0], math.inf),) + r[1:]
 
         def recompile(self):
             self.recompiled += 1
@@ -255,7 +277,8 @@ def test_a_replaced_mixer_torque_height_or_tilt_turns_the_compiled_stage_off(mon
     assert Controller()._kernel is not None
     for cls, name, f in ((Mixer, "mix", lambda self, *u: (0.5,) * 4), (FuzzyPD, "torque", lambda self, e, r: 0.0),
                          (HeightPID, "thrust", lambda self, *a: 10.0),
-                         (VelocityLoops, "attitude_targets", lambda self, ax, ay: (0.0, 0.0))):
+                         (VelocityLoops, "attitude_targets", lambda self, ax, ay: (0.0, 0.0)),
+                         (VelocityLoops, "cruise_accel", lambda self, *a: (0.0, 0.0))):
         monkeypatch.setattr(cls, name, f)
         assert Controller()._kernel is None, name
         monkeypatch.undo()
@@ -307,6 +330,7 @@ def test_the_controller_is_the_same_compiled_and_interpreted_in_every_horizontal
             assert [bits(v) for v in (x.theta_d, x.phi_d, x.psi_d, x.uz_N)] == \
                 [bits(v) for v in (y.theta_d, y.phi_d, y.psi_d, y.uz_N)], k
         assert bits(a.height.z_int) == bits(b.height.z_int), k
+        assert (bits(a.velocity.u_int), a.velocity.turn_sign) == (bits(b.velocity.u_int), b.velocity.turn_sign), k
         assert [bits(pd.kp) for pd in (a.pitch, a.roll, a.yaw)] == [bits(pd.kp) for pd in (b.pitch, b.roll, b.yaw)]
         n += a.height.z_int != 0.0
     assert n > 500                       # the integrator ran

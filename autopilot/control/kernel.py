@@ -1,13 +1,13 @@
-"""The 250 Hz control stage compiled (issue 13): from the horizontal acceleration on,
-the attitude targets (VelocityLoops.attitude_targets), the height loop
-(HeightPID.thrust, Eq. 14), the three fuzzy-PD torques (Eq. 15-17, FuzzyPD.torque) and
-the mixer (Mixer.mix) as one numba function `stage` (paper-2: 3454 -> 2600 opcodes
-per step, and their C work).
+"""The 250 Hz control stage compiled (issue 13): from the velocity loops on, the course
+loop (VelocityLoops.cruise_accel, given math.hypot of the velocity), the attitude
+targets (VelocityLoops.attitude_targets), the height loop (HeightPID.thrust, Eq. 14),
+the three fuzzy-PD torques (Eq. 15-17, FuzzyPD.torque) and the mixer (Mixer.mix) as
+one numba function `stage` (paper-2: 3454 -> 2462 opcodes per step, and their C work).
 
 Bit for bit the interpreted code: the same IEEE operations (+ - * /, sqrt,
 comparisons, int() of a value in [0, 6], fmod, which is exact) in the same order, no
-fastmath (no fused multiply-add); the libm functions, cos and atan2, are the C
-library's that CPython's math.cos and math.atan2 call (atan2's special cases in
+fastmath (no fused multiply-add); the libm functions, cos, sin and atan2, are the C
+library's that CPython's math.cos, math.sin and math.atan2 call (atan2's special cases in
 CPython are C99's, as the C library's). Where the interpreted code raises (int(NaN):
 a NaN error or rate; math.cos or math.fmod of an infinite angle) or meets a NaN, the
 kernel returns NaN and the controller runs the interpreted path, which then does
@@ -34,8 +34,9 @@ from .velocity import VelocityLoops
 
 # cfg layout: per axis (pitch, roll, yaw) e_range, inv_e, inv_de, kp_min, kp_span,
 # kd_min, kd_span; the mixer's u_max, 2 L, 4 Cm, 1 / u_max; the height loop's kp, ki,
-# kd, imax, weight, v_up, v_dn, f_max, kpv; the velocity loops' a_lim and g
-N_CFG = 36
+# kd, imax, weight, v_up, v_dn, f_max, kpv; the velocity loops' a_lim, g, vel_kp,
+# vel_ki, vel_lat_kp
+N_CFG = 39
 
 
 def kernel_config(pitch: FuzzyPD, roll: FuzzyPD, yaw: FuzzyPD, mixer: Mixer, height: HeightPID,
@@ -45,7 +46,8 @@ def kernel_config(pitch: FuzzyPD, roll: FuzzyPD, yaw: FuzzyPD, mixer: Mixer, hei
         out += [pd.e_range, pd.inv_e, pd.inv_de, pd.kp_min, pd.kp_span, pd.kd_min, pd.kd_span]
     h = height
     return out + [mixer.u_max, mixer._l2, mixer._c4, mixer._k,
-                  h.kp, h.ki, h.kd, h.imax, h.weight, h.v_up, h.v_dn, h.f_max, h.kpv, vel.a_lim, GRAVITY_MPS2]
+                  h.kp, h.ki, h.kd, h.imax, h.weight, h.v_up, h.v_dn, h.f_max, h.kpv, vel.a_lim, GRAVITY_MPS2,
+                  vel.vel_kp, vel.vel_ki, vel.vel_lat_kp]
 
 
 # The kernel's functions, compiled by _compile (the interpreted classes are the definitions)
@@ -201,37 +203,83 @@ def _tilt(c, ax_fwd, ay_right):
     return th, math.atan2(ay_right * math.cos(th), g)
 
 
-def stage(c, gains, height_on, tilt_on, uz, dt, z_d, vz_d, z, vz, z_int, theta_d, theta, r_th, phi_d, phi, r_ph,
-          psi_d, psi, r_ps):
-    """Controller.step from the horizontal acceleration on: (uz, z_int, theta_d, phi_d,
-    pwm); theta_d, phi_d the attitude targets of the acceleration (theta_d, phi_d) when
-    tilt_on, else as given; uz the height loop's (height_on) or the given one; pwm NaN x 4
-    when the interpreted path must decide (then nothing here has been kept but the
-    gains, which it writes again)."""
+def _cruise(c, dt, U_ref, psi_d, vx, vy, psi, a_ff, U, u_int, turn_sign):
+    # VelocityLoops.cruise_accel line for line, U = math.hypot(vx, vy) given (CPython's
+    # hypot is its own algorithm, not the C library's) -> (ax, ay, u_int, turn_sign)
+    low = U <= 2.0
+    chi = psi_d if low else math.atan2(vy, vx)
+    cc, s = math.cos(chi), math.sin(chi)
+    e_u = U_ref - (vx * cc + vy * s if low else U)
+    if abs(e_u) < 0.5:
+        u = u_int + c[37] * e_u * dt
+        u = -1.0 if -1.0 > u else u
+        u_int = 1.0 if 1.0 < u else u
+    a_along = c[36] * e_u + u_int + a_ff
+    a_lim = c[34]
+    err = _wrap_pi(psi_d - chi)
+    if abs(err) > 2.6 and turn_sign != 0.0 and err * turn_sign < 0:
+        err = turn_sign * (2.0 * math.pi - abs(err))
+    turn_sign = (1.0 if err > 0 else -1.0) if abs(err) > 1.0 else 0.0
+    a_left = (2.0 if 2.0 > U else U) * c[38] * err
+    if low:
+        a_left -= c[38] * (vy * cc - vx * s)
+    a_left = -a_lim if -a_lim > a_left else a_left
+    a_left = a_lim if a_lim < a_left else a_left
+    r2 = a_lim * a_lim - a_left * a_left
+    room = math.sqrt(0.0 if 0.0 > r2 else r2)
+    a_along = -room if -room > a_along else a_along
+    a_along = room if room < a_along else a_along
+    ax = a_along * cc - a_left * s
+    ay = a_along * s + a_left * cc
+    ch, sh = math.cos(psi), math.sin(psi)
+    return ax * ch + ay * sh, ax * sh - ay * ch, u_int, turn_sign
+
+
+def stage(c, gains, height_on, horizontal, uz, dt, z_d, vz_d, z, vz, z_int, theta_d, theta, r_th, phi_d, phi, r_ph,
+          psi_d, psi, r_ps, U_ref, course, vx, vy, a_ff, U, u_int, turn_sign):
+    """Controller.step from the velocity loops on: (uz, z_int, theta_d, phi_d, u_int,
+    turn_sign, pwm). horizontal 0: the course loop (cruise_accel of U_ref, course, vx,
+    vy, psi, a_ff; U their hypot; u_int, turn_sign its state), then the attitude
+    targets; 1: the attitude targets of the acceleration (theta_d, phi_d); 2: theta_d,
+    phi_d as given. uz the height loop's (height_on) or the given one. pwm NaN x 4 when
+    the interpreted path must decide (then nothing here has been kept but the gains,
+    which it writes again)."""
     nan = math.nan
-    if tilt_on:
+    if horizontal == 0:
+        # (math.cos and math.fmod raise on an infinite angle; atan2 of two infinities is
+        # CPython's own constant)
+        if math.isinf(course) or math.isinf(psi) or math.isinf(vx) or math.isinf(vy):
+            return nan, nan, nan, nan, nan, nan, (nan, nan, nan, nan)
+        theta_d, phi_d, u_int, turn_sign = _cruise(c, dt, U_ref, course, vx, vy, psi, a_ff, U, u_int, turn_sign)
+    if horizontal <= 1:
         theta_d, phi_d = _tilt(c, theta_d, phi_d)
     if height_on:
         if math.isinf(theta) or math.isinf(phi):
-            return nan, nan, nan, nan, (nan, nan, nan, nan)
+            return nan, nan, nan, nan, nan, nan, (nan, nan, nan, nan)
         uz, z_int = _thrust(c, dt, z_d, vz_d, z, vz, z_int, theta, phi)
     e_ps = _wrap_pi(psi_d - psi)
     if e_ps != e_ps:
-        return nan, nan, nan, nan, (nan, nan, nan, nan)
-    return uz, z_int, theta_d, phi_d, attitude_mix(c, gains, uz, theta_d - theta, r_th, phi_d - phi, r_ph, e_ps,
-                                                   r_ps)
+        return nan, nan, nan, nan, nan, nan, (nan, nan, nan, nan)
+    return uz, z_int, theta_d, phi_d, u_int, turn_sign, attitude_mix(c, gains, uz, theta_d - theta, r_th,
+                                                                     phi_d - phi, r_ph, e_ps, r_ps)
 
 
 # the interpreted definitions the kernel reproduces (a test that replaces one of them,
 # e.g. to fly another mixer, gets the interpreted path: see compiled_for)
 _TORQUE, _MIX, _THRUST, _TILT = FuzzyPD.torque, Mixer.mix, HeightPID.thrust, VelocityLoops.attitude_targets
+_CRUISE = VelocityLoops.cruise_accel
 
 
-def interpreted(pitch, roll, yaw, mixer, height, vel, height_on, tilt_on, uz, dt, z_d, vz_d, z, vz, z_int, theta_d,
-                theta, r_th, phi_d, phi, r_ph, psi_d, psi, r_ps):
-    """What stage computes, by the interpreted classes (height.z_int is set to z_int
-    first), in Controller.step's order."""
-    if tilt_on:
+def interpreted(pitch, roll, yaw, mixer, height, vel, height_on, horizontal, uz, dt, z_d, vz_d, z, vz, z_int,
+                theta_d, theta, r_th, phi_d, phi, r_ph, psi_d, psi, r_ps, U_ref, course, vx, vy, a_ff, U, u_int,
+                turn_sign):
+    """What stage computes, by the interpreted classes (their states set to z_int,
+    u_int, turn_sign first), in Controller.step's order; U is not used (cruise_accel
+    takes its own hypot)."""
+    vel.u_int, vel.turn_sign = u_int, turn_sign
+    if horizontal == 0:
+        theta_d, phi_d = _CRUISE(vel, dt, U_ref, course, vx, vy, psi, a_ff)
+    if horizontal <= 1:
         theta_d, phi_d = _TILT(vel, theta_d, phi_d)
     if height_on:
         height.z_int = z_int
@@ -240,7 +288,7 @@ def interpreted(pitch, roll, yaw, mixer, height, vel, height_on, tilt_on, uz, dt
     u_th = _TORQUE(pitch, theta_d - theta, r_th)
     u_ph = _TORQUE(roll, phi_d - phi, r_ph)
     u_ps = _TORQUE(yaw, wrap_pi(psi_d - psi), r_ps)
-    return uz, z_int, theta_d, phi_d, _MIX(mixer, uz, u_th, u_ph, u_ps)
+    return uz, z_int, theta_d, phi_d, vel.u_int, vel.turn_sign, _MIX(mixer, uz, u_th, u_ph, u_ps)
 
 
 def compiled_for(pitch, roll, yaw, mixer, height, vel):
@@ -249,7 +297,8 @@ def compiled_for(pitch, roll, yaw, mixer, height, vel):
     for pd in (pitch, roll, yaw):
         if type(pd).torque is not _TORQUE:
             return None
-    if type(mixer).mix is not _MIX or type(height).thrust is not _THRUST or type(vel).attitude_targets is not _TILT:
+    if type(mixer).mix is not _MIX or type(height).thrust is not _THRUST or type(vel).attitude_targets is not _TILT \
+            or type(vel).cruise_accel is not _CRUISE:
         return None
     return attitude_kernel()
 
@@ -259,34 +308,52 @@ SPECIAL = (0.0, -0.0, 1e-300, -1e-300, 0.3, -0.3, 1.0, -1.0, 1.5, -1.5, 3.5, -3.
 
 
 def check_values():
-    """Inputs (height_on, tilt_on, uz, dt, z_d, vz_d, z, vz, z_int, theta_d, theta, r_th, phi_d, phi,
-    r_ph, psi_d, psi, r_ps) the kernel must reproduce the interpreted path on: seeded
-    random states around hover, the height loop's bounds and the fuzzy universes' edges,
-    saturating demands, and special values (signed zeros, huge, inf, NaN)."""
+    """Inputs (height_on, horizontal, uz, dt, z_d, vz_d, z, vz, z_int, theta_d, theta,
+    r_th, phi_d, phi, r_ph, psi_d, psi, r_ps, U_ref, course, vx, vy, a_ff, U, u_int,
+    turn_sign) the kernel must reproduce the interpreted path on: seeded random states
+    around hover and in cruise (below and above the 2 m/s course threshold, the
+    integrator's band, reversals), the height loop's bounds, the fuzzy universes'
+    edges, the tilt limit, saturating demands, and special values (signed zeros, huge,
+    inf, NaN). U is math.hypot(vx, vy), as the controller passes it."""
     rng = random.Random(20261222)
     out = []
 
+    def cruise():
+        sc = rng.choice((0.1, 1.0, 5.0))
+        vx, vy = rng.gauss(0.0, sc), rng.gauss(0.0, sc)
+        course = rng.uniform(-4.0, 4.0) if rng.random() < 0.7 else math.atan2(vy, vx) + math.pi + rng.gauss(0, 0.3)
+        U = math.hypot(vx, vy)
+        U_ref = U + rng.gauss(0.0, 0.4) if rng.random() < 0.5 else rng.uniform(0.0, 15.0)
+        return [U_ref, course, vx, vy, rng.gauss(0.0, 1.0), rng.uniform(-1.0, 1.0), rng.choice((-1.0, 0.0, 1.0))]
+
     def state(scale):
-        return (rng.uniform(-5.0, 30.0), 0.004, rng.uniform(0.0, 40.0), rng.gauss(0.0, 2.0),
-                rng.uniform(0.0, 40.0), rng.gauss(0.0, 2.0), rng.uniform(-3.5, 3.5)) + \
-            tuple(rng.gauss(0.0, 1.0) * scale() for _ in range(9))
-    for _ in range(600):
-        out.append((rng.random() < 0.8, rng.random() < 0.7) + state(lambda: rng.choice((0.01, 0.3, 2.0, 50.0))))
-    for _ in range(600):
-        v = [rng.choice(SPECIAL) if rng.random() < 0.3 else x for x in state(lambda: 1.0)]
-        out.append((rng.random() < 0.8, rng.random() < 0.7) + tuple(v))
+        return [rng.uniform(-5.0, 30.0), 0.004, rng.uniform(0.0, 40.0), rng.gauss(0.0, 2.0),
+                rng.uniform(0.0, 40.0), rng.gauss(0.0, 2.0), rng.uniform(-3.5, 3.5)] + \
+            [rng.gauss(0.0, 1.0) * scale() for _ in range(9)]
+
+    def row(height_on, horizontal, st, cr):
+        U = math.hypot(cr[2], cr[3])
+        return (height_on, horizontal) + tuple(st) + tuple(cr[:5]) + (U,) + tuple(cr[5:])
+    for _ in range(900):
+        out.append(row(rng.random() < 0.8, rng.choice((0, 0, 1, 2)), state(lambda: rng.choice((0.01, 0.3, 2.0, 50.0))),
+                       cruise()))
+    for _ in range(900):
+        st = [rng.choice(SPECIAL) if rng.random() < 0.2 else x for x in state(lambda: 1.0)]
+        cr = [rng.choice(SPECIAL) if rng.random() < 0.2 else x for x in cruise()]
+        cr[6] = rng.choice((-1.0, 0.0, 1.0))            # (turn_sign is one of these)
+        out.append(row(rng.random() < 0.8, rng.choice((0, 0, 1, 2)), st, cr))
     # the cell boundaries of the fuzzy grid: e, de on the set centres exactly
     for i in range(7):
         for j in range(7):
             e = (i / 3.0 - 1.0) * 0.3
-            out.append((True, False, 0.0, 0.004, 10.0, 0.0, 10.0 + i, -j * 0.5, 0.5, e, 0.0, -(j / 3.0 - 1.0) * 1.5,
-                        -e, 0.0, (j / 3.0 - 1.0) * 1.5, e, 0.0, (j / 3.0 - 1.0)))
+            out.append(row(True, 2, [0.0, 0.004, 10.0, 0.0, 10.0 + i, -j * 0.5, 0.5, e, 0.0, -(j / 3.0 - 1.0) * 1.5,
+                                     -e, 0.0, (j / 3.0 - 1.0) * 1.5, e, 0.0, (j / 3.0 - 1.0)], cruise()))
     # the tilt limit: accelerations at, below and beyond g tan(ANGLE_MAX), any direction
     for _ in range(100):
         a, d = rng.choice((0.5, 0.999999, 1.0, 1.000001, 3.0)) * 9.81 * math.tan(math.radians(35.0)), \
             rng.uniform(-math.pi, math.pi)
-        out.append((True, True, 0.0, 0.004, 10.0, 0.0, 10.0, 0.0, 0.0, a * math.cos(d), 0.1, 0.0,
-                    a * math.sin(d), -0.1, 0.0, 0.3, 0.2, 0.0))
+        out.append(row(True, 1, [0.0, 0.004, 10.0, 0.0, 10.0, 0.0, 0.0, a * math.cos(d), 0.1, 0.0,
+                                 a * math.sin(d), -0.1, 0.0, 0.3, 0.2, 0.0], cruise()))
     return out
 
 
@@ -308,21 +375,21 @@ def stage_objects(cfg=None):
 
 def stage_same(kernel, v, objs=None):
     """kernel on v against the interpreted stage, bit for bit (the sign of zero counts):
-    True when equal, False when they differ, None where the kernel hands over (NaN out),
-    which must be where the interpreted path raises or gives NaN itself."""
+    True when equal, False when they differ (or the interpreted path raises where the
+    kernel does not hand over), None where the kernel hands over (NaN out)."""
     objs = objs or stage_objects()
     pitch, roll, yaw = objs[:3]
     c = np.array(kernel_config(*objs))
     gains = np.zeros(6)
     got = kernel(c, gains, *v)
-    pwm = got[4]
+    pwm = got[6]
     try:
         want = interpreted(*objs, *v)
     except ValueError:
         return None if pwm[0] != pwm[0] else False
-    if pwm[0] != pwm[0]:
-        return None if want[4][0] != want[4][0] else False
-    if list(map(_bits, got[:4] + pwm)) != list(map(_bits, want[:4] + want[4])):
+    if pwm[0] != pwm[0]:        # handed over: the controller runs the interpreted path
+        return None
+    if list(map(_bits, got[:6] + pwm)) != list(map(_bits, want[:6] + want[6])):
         return False
     return list(map(_bits, gains)) == [_bits(x) for pd in (pitch, roll, yaw) for x in (pd.kp, pd.kd)]
 
@@ -344,7 +411,7 @@ def _compile():
         from numba import njit
         jit = njit(cache=True, fastmath=False)
         g = globals()
-        for name in ("_torque", "attitude_mix", "_wrap_pi", "_thrust", "_tilt", "stage"):
+        for name in ("_torque", "attitude_mix", "_wrap_pi", "_thrust", "_tilt", "_cruise", "stage"):
             g[name] = jit(g[name])
         _COMPILED.append(True)
 
