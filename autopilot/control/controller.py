@@ -12,12 +12,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..common.frames import wrap_pi
 from ..common.frames import GRAVITY_MPS2
 from ..common.messages import COURSE, MOTORS_IDLE, MOTORS_OFF, VELOCITY, ControlStatus
 from .airframe import QBALL_X4, Airframe
 from .attitude import FuzzyPD
 from .height import HeightPID
+from .kernel import compiled_for, kernel_config
 from .mixer import Mixer
 from .velocity import VelocityLoops
 
@@ -65,6 +68,9 @@ class Controller:
                                 cfg.hgt_climb_max_mps, cfg.hgt_descent_max_mps, cfg.hgt_accel_max_mps2)
         self.velocity = VelocityLoops(cfg.vel_kp, cfg.vel_ki, cfg.vel_lat_kp, math.radians(cfg.angle_max_deg))
         self.status = ControlStatus()
+        # the three laws' last gains in one array, which the compiled stage writes
+        self._gains = np.array([self.pitch.kp, self.pitch.kd, self.roll.kp, self.roll.kd, self.yaw.kp, self.yaw.kd])
+        self.pitch.gains, self.roll.gains, self.yaw.gains = self._gains[0:2], self._gains[2:4], self._gains[4:6]
         self.configure(cfg)
 
     def configure(self, cfg: ControlConfig) -> None:
@@ -77,6 +83,9 @@ class Controller:
                               cfg.hgt_climb_max_mps, cfg.hgt_descent_max_mps, cfg.hgt_accel_max_mps2)
         self.velocity.configure(cfg.vel_kp, cfg.vel_ki, cfg.vel_lat_kp, math.radians(cfg.angle_max_deg))
         self.mixer = Mixer(a.arm_m, a.cm_m, a.km_N, a.uc_max)
+        objs = (self.pitch, self.roll, self.yaw, self.mixer, self.height, self.velocity)
+        self._kcfg = np.array(kernel_config(*objs))
+        self._kernel = compiled_for(*objs)      # None: the interpreted classes
 
     def reset(self) -> None:
         self.height.reset()
@@ -95,15 +104,55 @@ class Controller:
             return IDLE_PWM
         vel = self.velocity
         theta, phi, psi = m.theta, m.phi, m.psi
-        if sp.horizontal == COURSE:
-            ax, ay = vel.cruise_accel(dt, sp.speed_mps, sp.course_rad, m.vx, m.vy, psi, sp.accel_fwd_mps2)
-            theta_d, phi_d = vel.attitude_targets(ax, ay)
-        elif sp.horizontal == VELOCITY:
-            ax, ay = vel.hold_accel(sp.vx_mps, sp.vy_mps, m.vx, m.vy, psi)
-            theta_d, phi_d = vel.attitude_targets(ax, ay)
-        else:                        # ATTITUDE: a pilot's lean angles (guidance/pilot.py)
-            theta_d, phi_d = sp.theta_d_rad, sp.phi_d_rad
+        hz = sp.horizontal
         psi_d = sp.yaw_rad
+        kern = self._kernel
+        if kern is not None:
+            # the velocity loops' course loop, the attitude targets, the height loop, Eq.
+            # 15-17 and the mixer compiled (control/kernel.py): the same floats; NaN out
+            # (where the interpreted code raises, or meets a NaN) runs the interpreted path
+            h = self.height
+            vx, vy = m.vx, m.vy
+            if sp.vertical:          # (after the velocity loops in the interpreted order: a
+                try:                 # raise here hands over, so that they run first)
+                    uz = self.manual_thrust(sp.throttle, theta, phi)
+                except ValueError:
+                    uz = math.nan
+                height_on = False
+            else:
+                uz = 0.0
+                height_on = True
+            if hz == COURSE:
+                uz, zi, theta_d, phi_d, ui, ts, pwm = kern(
+                    self._kcfg, self._gains, height_on, 0, uz, dt, sp.z_m, sp.vz_mps, m.z, m.vz, h.z_int,
+                    0.0, theta, m.theta_rate, 0.0, phi, m.phi_rate, psi_d, psi, m.psi_rate,
+                    sp.speed_mps, sp.course_rad, vx, vy, sp.accel_fwd_mps2, math.hypot(vx, vy), vel.u_int,
+                    vel.turn_sign)
+            else:
+                if hz == VELOCITY:
+                    ax, ay, hz = *vel.hold_accel(sp.vx_mps, sp.vy_mps, vx, vy, psi), 1
+                else:
+                    ax, ay, hz = sp.theta_d_rad, sp.phi_d_rad, 2
+                uz, zi, theta_d, phi_d, ui, ts, pwm = kern(
+                    self._kcfg, self._gains, height_on, hz, uz, dt, sp.z_m, sp.vz_mps, m.z, m.vz, h.z_int,
+                    ax, theta, m.theta_rate, ay, phi, m.phi_rate, psi_d, psi, m.psi_rate,
+                    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, vel.u_int, vel.turn_sign)
+            if pwm[0] == pwm[0]:
+                h.z_int = zi
+                vel.u_int = ui
+                vel.turn_sign = ts
+                st.theta_d, st.phi_d, st.psi_d, st.uz_N = theta_d, phi_d, psi_d, uz
+                st.pwm = pwm
+                return pwm
+            hz = sp.horizontal
+        if hz == COURSE:
+            ax, ay = vel.cruise_accel(dt, sp.speed_mps, sp.course_rad, m.vx, m.vy, psi, sp.accel_fwd_mps2)
+        elif hz == VELOCITY:
+            ax, ay = vel.hold_accel(sp.vx_mps, sp.vy_mps, m.vx, m.vy, psi)
+        else:                        # ATTITUDE: a pilot's lean angles (guidance/pilot.py)
+            ax, ay = sp.theta_d_rad, sp.phi_d_rad
+        tilt = hz == COURSE or hz == VELOCITY
+        theta_d, phi_d = vel.attitude_targets(ax, ay) if tilt else (ax, ay)
         if sp.vertical:              # THRUST: STABILIZE's throttle stick
             uz = self.manual_thrust(sp.throttle, theta, phi)
         else:
