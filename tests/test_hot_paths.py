@@ -403,14 +403,14 @@ def test_battery_failsafe_with_a_state_held_for_100_ms_acts_as_with_a_new_state_
         assert any(k % 25 for k, *_ in log_h)
 
 
-# -- guidance: the EKF's calls ---------------------------------------------------------------
+# -- estimation: the EKF's calls ---------------------------------------------------------------
 def test_cross_track_ekf_is_filterpy_called_with_a_fresh_measurement_each_time():
     """The measurement written in place and the state kept as floats give the filter
     filterpy gives with the arrays built at each call (the code before issue 13's h-speed2)."""
     from filterpy.kalman import ExtendedKalmanFilter
 
     from autopilot.common.frames import wrap_pi
-    from autopilot.guidance import ekf as ekf_mod
+    from autopilot.estimation import ekf as ekf_mod
     e = ekf_mod.CrossTrackEKF(0.05, 0.02, 0.3)
     ref = ExtendedKalmanFilter(dim_x=2, dim_z=2)
     ref.F, ref.P = np.eye(2), np.diag([25.0, 1.0])
