@@ -368,9 +368,8 @@ class FlightStack:
             nav.set_mode(switched)
         if self._sensing:
             self._sensed_step(m)
-        target = nav.step(m, self.guidance.status)
-        ctx = nav.ctx                # (nav.speed_mps and nav.yaw are its, through one property less)
-        sp = self.guidance.step(target, m, dt, ctx.speed_mps, ctx.yaw)
+        nav.step(m, self.guidance.status)
+        sp = self.guidance.step(nav.ctx.guidance_target(), m, dt)
         # (a pilot's lean angles, STABILIZE and ALT_HOLD: no velocity demand to limit)
         if sp.motors == MOTORS_RUN and sp.horizontal != ATTITUDE:
             if self._sensing:

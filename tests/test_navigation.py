@@ -371,6 +371,28 @@ def test_guided_takeoff_to_10_m_holds_10_00_and_loiter_holds_too():
     assert abs(v.pos[2] - z0) < 0.1
 
 
+def test_a_speed_change_mid_leg_is_the_same_leg_flown_slower():
+    """Guidance takes one typed target (GuidanceTarget: what, speed, nose). DO_CHANGE_SPEED
+    in the middle of a GUIDED leg publishes a new target with the same `what`: guidance
+    does not start the leg again (its leg count stays) and flies it at the new speed."""
+    v = Vehicle("paper-2")
+    v.guided_takeoff(10.0, settle_s=1)
+    local_target(v, 9, 3576, x=120.0)                   # 120 m ahead, BODY_OFFSET_NED
+    v.step(250 * 6, poll=False)
+    nav, guidance = v.flight.nav, v.flight.guidance
+    leg, seq = nav.target, guidance.leg_seq
+    gt = nav.ctx.guidance_target()
+    assert gt.what is leg and gt.speed_mps == 10.0 and gt.yaw is None
+    assert nav.ctx.guidance_target() is gt              # nothing changed: the same object
+    assert math.hypot(*v.plant.s[3:5]) == pytest.approx(10.0, abs=0.6)
+    assert v.command(mav.MAV_CMD_DO_CHANGE_SPEED, 1, 4.0) == mav.MAV_RESULT_ACCEPTED
+    v.step(250 * 5, poll=False)
+    gt2 = nav.ctx.guidance_target()
+    assert gt2 is not gt and gt2.what is leg and gt2.speed_mps == 4.0
+    assert guidance.target is leg and guidance.leg_seq == seq
+    assert math.hypot(*v.plant.s[3:5]) == pytest.approx(4.0, abs=0.3)
+
+
 def test_mavproxy_position_20_0_0_body_offset_flies_20_m_ahead_at_constant_altitude():
     v = Vehicle("paper-2")
     v.guided_takeoff(10.0, settle_s=3)

@@ -203,6 +203,20 @@ class YawTarget:
     direction: int = 0
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class GuidanceTarget:
+    """What guidance flies on a step, as one typed target: the navigator's `what` (a
+    NavTarget: a leg with its 3-D end point, a hold, a landing...), the speed it is flown at
+    (`speed_mps`: DO_CHANGE_SPEED, WPNAV_SPEED, RTL_SPEED, a command's own limit) and the
+    nose (`yaw`, None: the course). Guidance starts afresh when `what` is a new object; a
+    new speed or nose on the same `what` is flown from where it is (a DO_CHANGE_SPEED in
+    the middle of a leg does not restart the leg). NavContext.guidance_target publishes it
+    (docs/architecture.md, messages between stages)."""
+    what: NavTarget
+    speed_mps: float
+    yaw: YawTarget | None = None
+
+
 # -- guidance -> control --------------------------------------------------------------
 MOTORS_OFF, MOTORS_IDLE, MOTORS_RUN = 0, 1, 2
 COURSE, VELOCITY, ATTITUDE = 0, 1, 2      # Setpoint.horizontal

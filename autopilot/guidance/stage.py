@@ -21,8 +21,9 @@ from dataclasses import dataclass
 
 from ..common.frames import wrap_pi
 from ..common.messages import (AVOID, COURSE, DONE, HEIGHT, MOTORS_IDLE, MOTORS_OFF, MOTORS_RUN, NO_PATH, PATH,
-                               VELOCITY, YAW_FIXED, YAW_RATE, YAW_ROI, FlyLeg, FlyVelocity, GuidanceStatus, HoldAt,
-                               LandAt, MotorsIdle, MotorsOff, PilotAngle, PilotInput, PilotVelocity, Setpoint, TakeOff)
+                               VELOCITY, YAW_FIXED, YAW_RATE, YAW_ROI, FlyLeg, FlyVelocity, GuidanceStatus,
+                               GuidanceTarget, HoldAt, LandAt, MotorsIdle, MotorsOff, PilotAngle, PilotInput,
+                               PilotVelocity, Setpoint, TakeOff)
 from .follower import U_3D_MIN_MPS, LegFollower  # (the slowest a 3-D leg slows to for its height)
 from .pilot import PilotConfig, PilotGuidance
 
@@ -75,9 +76,10 @@ class Guidance:
         self.sticks = sticks
 
     # -- the step --------------------------------------------------------------------------
-    def step(self, target, m, dt: float, speed_mps: float, yaw=None) -> Setpoint:
-        """One step towards `target` (a NavTarget); `yaw` (a YawTarget, or None for the
-        course) steers the nose."""
+    def step(self, gt: GuidanceTarget, m, dt: float) -> Setpoint:
+        """One step towards gt.what (a NavTarget) at gt.speed_mps; gt.yaw (a YawTarget, or
+        None for the course) steers the nose. A new `what` starts afresh (_begin)."""
+        target = gt.what
         if target is not self.target:
             self._begin(target, m)
         sp = self.sp
@@ -89,8 +91,9 @@ class Guidance:
             self.yaw_d = None
             return sp
         # the follower waits for the nose only where the nose follows the course
+        yaw = gt.yaw
         self.follower.nose_follows_course = yaw is None
-        self._step_inner(target, m, dt, speed_mps)
+        self._step_inner(target, m, dt, gt.speed_mps)
         if yaw is not None:
             sp.yaw_rad = self._yaw(yaw, m, dt)
         else:

@@ -16,7 +16,7 @@ import math
 from ..common.events import Landed, Severity, StatusText
 from ..common.frames import wrap_pi
 from ..common.messages import YAW_FIXED, YAW_RATE, YAW_ROI, FlyLeg, FlyVelocity, HoldAt, LandAt, TakeOff, YawTarget
-from ..common.messages import PilotInput
+from ..common.messages import GuidanceTarget, PilotInput
 from ..guidance.pilot import PilotConfig
 from .land_detector import LandDetector
 
@@ -41,7 +41,7 @@ class NavContext:
 
     __slots__ = ("_nav", "m", "t", "target", "target_done", "leg_end", "cruise_alt_m", "speed_override",
                  "leg_speed_mps", "yaw", "rtl", "brake", "dr_landed_z", "after", "velocity_until", "land",
-                 "safe_point", "pilot", "pilot_cfg")
+                 "safe_point", "pilot", "pilot_cfg", "_gt")
 
     def __init__(self, nav, safe_point):
         self._nav = nav
@@ -63,6 +63,7 @@ class NavContext:
         self.land = LandDetector()
         self.pilot = PilotInput()        # the pilot's sticks now (set_pilot)
         self.pilot_cfg = PilotConfig()   # the pilot modes' configuration (Navigator.configure)
+        self._gt = GuidanceTarget(None, math.nan)   # the last published (guidance_target)
 
     def enter_mode(self) -> None:
         """What a mode change clears. The speed goes back to WPNAV_SPEED as ArduCopter's
@@ -128,6 +129,15 @@ class NavContext:
         if self.leg_speed_mps is not None:
             v = min(v, self.leg_speed_mps)
         return v
+
+    def guidance_target(self) -> GuidanceTarget:
+        """The target, its speed and the nose as guidance flies them now: the same object
+        while none of the three changed (a changed speed or nose alone keeps `what`)."""
+        gt = self._gt
+        v = self.speed_mps
+        if gt.what is not self.target or gt.speed_mps != v or gt.yaw is not self.yaw:
+            gt = self._gt = GuidanceTarget(self.target, v, self.yaw)
+        return gt
 
     def emit(self, ev) -> None:
         self._nav.events.append(ev)
