@@ -237,6 +237,7 @@ def test_arming_is_refused_in_rtl_and_land_with_a_reason():
     assert v.command(mav.MAV_CMD_DO_SET_MODE, 1, 77) == mav.MAV_RESULT_UNSUPPORTED
 
 
+@pytest.mark.flight     # a whole mission flown (AUTO's steps have their fast tests in test_modes.py)
 def test_auto_flies_the_mission_and_reports_every_item_in_order():
     v = Vehicle()
     v.step(5)

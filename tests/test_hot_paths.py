@@ -192,7 +192,7 @@ def _stage_row(height_on, horizontal, st16, cruise5, u_int=0.0, turn_sign=0.0):
     return (height_on, horizontal, *st16, *cruise5, math.hypot(vx, vy), u_int, turn_sign)
 
 
-@settings(max_examples=500, deadline=None)
+@settings(max_examples=n_examples(500), deadline=None)
 @given(st.booleans(), st.sampled_from((0, 1, 2)), st.lists(FLOAT, min_size=16, max_size=16),
        st.lists(FLOAT, min_size=6, max_size=6), st.sampled_from((-1.0, 0.0, 1.0)))
 def test_compiled_control_stage_is_the_interpreted_one_on_any_values(height_on, horizontal, v, cr, turn_sign):
@@ -200,7 +200,7 @@ def test_compiled_control_stage_is_the_interpreted_one_on_any_values(height_on, 
     assert control_kernel.stage_same(_attitude_kernel(), row) is not False
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=n_examples(300), deadline=None)
 @given(st.floats(-1e4, 1e4), st.floats(-1e4, 1e4))
 def test_compiled_height_loop_cos_is_math_cos(theta, phi):
     """The kernel's cos is the C library's, as math.cos: the bounded and the unbounded
@@ -213,7 +213,7 @@ def test_compiled_height_loop_cos_is_math_cos(theta, phi):
     assert control_kernel.stage_same(_attitude_kernel(), v) is True
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=n_examples(300), deadline=None)
 @given(st.floats(-1e6, 1e6), st.floats(-1e6, 1e6))
 def test_compiled_attitude_targets_atan2_is_math_atan2(ax, ay):
     """The kernel's atan2, cos and sqrt are math's: the attitude targets of any
@@ -224,7 +224,7 @@ def test_compiled_attitude_targets_atan2_is_math_atan2(ax, ay):
         assert control_kernel.stage_same(_attitude_kernel(), v) is True
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=n_examples(300), deadline=None)
 @given(st.floats(0.0, 20.0), st.floats(-7.0, 7.0), st.floats(-20.0, 20.0), st.floats(-20.0, 20.0),
        st.floats(-3.0, 3.0), st.floats(-1.0, 1.0), st.sampled_from((-1.0, 0.0, 1.0)), st.floats(-7.0, 7.0))
 def test_compiled_course_loop_is_cruise_accel(U_ref, course, vx, vy, a_ff, u_int, turn_sign, psi):

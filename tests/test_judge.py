@@ -333,6 +333,7 @@ MULTI_FINGERPRINT = [(6, 7, -66.922169, 217.77062), (4, 6, 3.707494, 85.81803), 
                      (4, 5, -49.694326, 142.14358), (4, 4, -59.127819, 131.744775)]
 
 
+@pytest.mark.flight     # a whole mission flown and drawn
 def test_bench_picture_and_figures_of_a_failing_mission(tmp_path):
     """bench/missions.py draws a failing mission (top view and height profile) and counts
     its ground impact in the fleet figures."""

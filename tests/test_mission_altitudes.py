@@ -200,6 +200,7 @@ def test_a_waypoint_at_the_ground_touches_down_idles_reports_on_ground_and_disar
     assert nav.seq.index == 1                                     # the mission did not advance
 
 
+@pytest.mark.flight     # a whole flight
 def test_rtl_after_the_old_below_ground_target_climbs_at_once():
     """The issue's case: an absolute waypoint at 0 (now: keep) had the height setpoint run
     200 m into the ground, and RTL then waited ~80 s for it to come back."""
