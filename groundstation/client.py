@@ -54,12 +54,17 @@ class Tlog:
 
 
 class Gcs:
-    def __init__(self, url: str = "udpin:127.0.0.1:14550", tlog=None, signing_key: bytes | None = None):
+    def __init__(self, url: str = "udpin:127.0.0.1:14550", tlog=None, signing_key: bytes | None = None,
+                 vehicle_sysid: int | None = None):
+        """vehicle_sysid: hear only that system (`fly --instance N`: N + 1), so that no other
+        vehicle's telemetry on the same port can enter this one's report; else the system
+        of the last vehicle HEARTBEAT."""
         self.link = open_link(url)
         if signing_key:
             self.link.set_signing(signing_key)
         self.url = url
-        self.target = (1, 1)
+        self.only = vehicle_sysid
+        self.target = (vehicle_sysid or 1, 1)
         self.latest: dict[str, object] = {}
         self.reached: list[int] = []
         self.texts: list[str] = []      # whole texts (chunks joined)
@@ -86,7 +91,7 @@ class Gcs:
         while got is not None:
             data, addr = got
             for m in self.link.parse(data):
-                if m.get_srcSystem() != self.target[0] and m.get_type() != "HEARTBEAT":
+                if m.get_srcSystem() != self.target[0] and (m.get_type() != "HEARTBEAT" or self.only is not None):
                     continue
                 out.append(m)
                 self._record(m, addr)

@@ -262,7 +262,7 @@ def fly(plan: Plan, out: Path, speed: str = "max", seed: int = 0, connect: str |
         instance: int | None = None) -> dict:
     """instance N: the children as vehicle N (--instance N: SITL -I N's ports, system N + 1),
     this ground station on 14550 + 10 N, 14540 + 10 N left for another (MAVProxy, QGC)
-    to watch; without it, free ports."""
+    to watch, and only system N + 1 heard there; without it, free ports."""
     tmp = tempfile.mkdtemp(prefix="uqh-fly-")
     tlog = Path(tmp) / "flight.tlog"
     procs = Processes(tmp) if connect is None else NoProcesses()
@@ -278,7 +278,8 @@ def fly(plan: Plan, out: Path, speed: str = "max", seed: int = 0, connect: str |
                 else:
                     p_sim, p_gcs = sim_port(instance), gcs_ports(instance)[0]
                     links = ["--instance", str(instance)]      # its default links: both GCS ports
-                gcs = Gcs(f"udpin:127.0.0.1:{p_gcs}", tlog=tlog)
+                gcs = Gcs(f"udpin:127.0.0.1:{p_gcs}", tlog=tlog,
+                          vehicle_sysid=None if instance is None else instance + 1)
                 cores = sorted(os.sched_getaffinity(0))
                 if PIN_LOCKSTEP and speed == "max" and len(cores) > 1:
                     cpu = ["--cpu", str(cores[-1])]   # lockstep pair on one core, the GCS elsewhere
