@@ -4,7 +4,7 @@
     uqh-gcs [--connect URL] arm | disarm | mode NAME | takeoff ALT | start | land | rtl
     uqh-gcs [--connect URL] param list | param get NAME | param set NAME VALUE
     uqh-gcs [--connect URL] watch
-    uqh-gcs fly [SCENARIO] [--connect URL [--rebase]] [--out DIR] [--speed X]
+    uqh-gcs fly [SCENARIO] [--connect URL [--rebase]] [--out DIR] [--speed X] [--instance K] [--count N]
     uqh-gcs plot DIR|flight.tlog
 
 Exit codes (docs/contract.md §2): 0 done; 2 bad input, no vehicle or a refusal (one
@@ -30,6 +30,7 @@ from autopilot.mavlink.modes import MODE_NUMBERS
 from autopilot.mavlink.links import LinkError
 
 from .client import Gcs, GcsError, avoid_state, same_items
+from .fleet import COUNT_MAX, check_count, fly_fleet
 from .formats import RALLY, FormatError, Plan, check_home, read_plan, roundest_origin, write_plan
 
 DEFAULT_CONNECT = "udpin:127.0.0.1:14550"
@@ -343,9 +344,18 @@ def cmd_fly(args):
         except ValueError as e:
             return fail(str(e))
     out = Path(args.out)
+    if args.count is not None:
+        if connect is not None:
+            return fail("--count and --connect: give one (--count starts its vehicles)")
+        try:
+            check_count(args.count, instance or 0)
+        except ValueError as e:
+            return fail(str(e))
+        if args.count > 1:
+            return fly_fleet(args.scenario or "paper-1", out, args.count, instance or 0, args.speed, args.seed)
     summary = fly(plan, out, speed=args.speed, seed=args.seed, connect=connect,
                   connect_timeout=args.timeout if connect else 30.0, scenario_path=scn.source,
-                  rebase=args.rebase, instance=instance)
+                  rebase=args.rebase, instance=instance, lockstep_core=args.lockstep_core)
     print(f"{plan.scenario.name}: {summary['outcome']} | flight {summary['flight_time_s']} s | "
           f"clearance {summary['min_clearance_m']} m | xtrack rms {summary['xtrack_rms_m']} m | "
           f"last 50 m {summary['xtrack_rms_last50_m']} m | sim {summary['sim_time_s']} s in "
@@ -410,6 +420,11 @@ def build_parser():
     p.add_argument("--instance", type=int, metavar="N",
                    help="start the vehicle as instance N (SITL -I N: sim 4560 + 10 N, this ground station on "
                    "14550 + 10 N, 14540 + 10 N free for MAVProxy or QGC to watch, system N + 1); default: free ports")
+    p.add_argument("--count", type=int, metavar="N",
+                   help=f"fly N vehicles at once (1..{COUNT_MAX}): instances K..K + N - 1 (K: --instance, default "
+                   "0), each its own simulator and autopilot, its report in OUT/vehicle-1..N, a line each, "
+                   "the worst one's exit code; 1: as without --count")
+    p.add_argument("--lockstep-core", type=int, help=argparse.SUPPRESS)   # set by --count for each vehicle
     p = add("plot", cmd_plot, "Fig. 6/7 pictures from a report folder or a flight.tlog")
     p.add_argument("source")
     p.add_argument("--out", help="folder for the pictures (default: next to the source)")

@@ -259,10 +259,12 @@ def _sim_crash(lines):
 
 def fly(plan: Plan, out: Path, speed: str = "max", seed: int = 0, connect: str | None = None,
         connect_timeout: float = 20.0, scenario_path: str | None = None, rebase: bool = False,
-        instance: int | None = None) -> dict:
+        instance: int | None = None, lockstep_core: int | None = None) -> dict:
     """instance N: the children as vehicle N (--instance N: SITL -I N's ports, system N + 1),
     this ground station on 14550 + 10 N, 14540 + 10 N left for another (MAVProxy, QGC)
-    to watch, and only system N + 1 heard there; without it, free ports."""
+    to watch, and only system N + 1 heard there; without it, free ports. lockstep_core:
+    the core of the simulator and autopilot pair at --speed max (default the last one;
+    `fly --count` spreads its vehicles' pairs over the cores, groundstation/fleet.py)."""
     tmp = tempfile.mkdtemp(prefix="uqh-fly-")
     tlog = Path(tmp) / "flight.tlog"
     procs = Processes(tmp) if connect is None else NoProcesses()
@@ -282,7 +284,8 @@ def fly(plan: Plan, out: Path, speed: str = "max", seed: int = 0, connect: str |
                           vehicle_sysid=None if instance is None else instance + 1)
                 cores = sorted(os.sched_getaffinity(0))
                 if PIN_LOCKSTEP and speed == "max" and len(cores) > 1:
-                    cpu = ["--cpu", str(cores[-1])]   # lockstep pair on one core, the GCS elsewhere
+                    core = lockstep_core if lockstep_core in cores else cores[-1]
+                    cpu = ["--cpu", str(core)]   # lockstep pair on one core, the GCS elsewhere
                 py = sys.executable
                 procs.start([py, "-m", "autopilot", *links, "--storage", tmp] + cpu, "uqh-autopilot")
                 procs.start(simulator_command(f"udpout:127.0.0.1:{p_sim}", scenario_path, speed, seed,

@@ -3,13 +3,18 @@ ports, always stop them (a context manager), and a raw pymavlink client."""
 from __future__ import annotations
 
 import os
+import socket
 import subprocess
 import sys
 import time
 
+import pytest
+
 os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink import mavutil  # noqa: E402
+
+from autopilot.common.cli import INSTANCE_MAX, gcs_ports, sim_port  # noqa: E402
 
 
 from groundstation.fly import free_udp_port as free_port  # noqa: E402,F401
@@ -68,6 +73,41 @@ class Sitl:
                 except subprocess.TimeoutExpired:
                     p.kill()
                     p.wait(5)
+
+
+def free_instances(count: int, first: int) -> int:
+    """The first of `count` consecutive instances (--instance N, from `first` on) whose
+    ports (sim 4560 + 10 N, 14550 + 10 N, 14540 + 10 N) are all free on loopback; the
+    test is skipped when there are none. Each module starts from a range of its own:
+    test_instance.py from 100, the fleets (--count) from 20, below it; the free ports of
+    the other tests are the system's ephemeral ones (32768 and up), above both."""
+    for k in range(first, INSTANCE_MAX - count + 2):
+        ports = {p for n in range(k, k + count) for p in (sim_port(n), *gcs_ports(n))}
+        socks = []
+        try:
+            for port in ports:
+                socks.append(socket.socket(socket.AF_INET, socket.SOCK_DGRAM))
+                socks[-1].bind(("127.0.0.1", port))
+            return k
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    pytest.skip(f"no {count} consecutive free instances")
+
+
+def stop(*procs, wait_s: float = 5.0):
+    """Processes asked to stop (SIGTERM: their own clean-up), killed after wait_s."""
+    for p in procs:
+        if p.poll() is None:
+            p.terminate()
+    for p in procs:
+        try:
+            p.wait(wait_s)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(5)
 
 
 def connect(port: int, timeout: float = 15.0, **kw):

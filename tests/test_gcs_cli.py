@@ -260,35 +260,52 @@ def test_vehicle_commands(tmp_path):
         assert gcs("disarm", "--force", "--connect", url).returncode == 0
 
 
-@pytest.mark.parametrize("signame,rc", [("SIGINT", 130), ("SIGTERM", 143), ("SIGHUP", 129)])
-def test_fly_stops_its_processes_and_removes_its_folder_on_ctrl_c_kill_and_hangup(tmp_path, signame, rc):
+@pytest.mark.parametrize("signame,rc,count", [("SIGINT", 130, 1), ("SIGTERM", 143, 1), ("SIGHUP", 129, 1),
+                                              ("SIGINT", 130, 4), ("SIGTERM", 143, 4)])
+def test_fly_stops_its_processes_and_removes_its_folder_on_ctrl_c_kill_and_hangup(tmp_path, signame, rc, count):
+    """One vehicle, and a fleet of four (`--count 4`: SIGTERM is what `timeout` sends):
+    no child left, no temporary folder."""
     import signal
+    fleet = []
+    if count > 1:
+        from sitl import free_instances
+        fleet = ["--count", str(count), "--instance", str(free_instances(count, 20 + os.getpid() % 40))]
     p = subprocess.Popen([sys.executable, "-m", "groundstation.cli", "fly", "--speed", "1", "--out",
-                          str(tmp_path / "o")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                          str(tmp_path / "o"), *fleet], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    tree, folders = [], set()
     try:
-        end = time.monotonic() + 60
-        line = ""
-        while "progress" not in line:           # flying
+        end = time.monotonic() + 60 + 30 * (count - 1)
+        flying = set()
+        while len(flying) < count:              # every vehicle flying
             assert time.monotonic() < end and p.poll() is None
             line = p.stderr.readline()
-        children = _children(p.pid)             # the simulator and the autopilot it started
-        assert len(children) == 2, children
-        args = open(f"/proc/{children[0]}/cmdline").read().split("\0") + \
-            open(f"/proc/{children[1]}/cmdline").read().split("\0")
-        folder = next(a for a in args if "uqh-fly-" in a and "/" in a and not a.endswith(".csv"))
-        assert os.path.isdir(folder)
+            if "progress" in line:
+                flying.add(line.split(":")[0])
+        tree = _descendants(p.pid)              # the simulators and autopilots (and their ground stations)
+        pairs = [c for c in tree if _children(c) == []]
+        assert len(pairs) == 2 * count and len(tree) == (2 if count == 1 else 3 * count), tree
+        args = [a for c in pairs for a in open(f"/proc/{c}/cmdline").read().split("\0")]
+        folders = {a for a in args if "uqh-fly-" in a and "/" in a and not a.endswith(".csv")}
+        assert len(folders) == count and all(os.path.isdir(f) for f in folders), folders
         p.send_signal(getattr(signal, signame))
-        assert p.wait(30) == rc
+        assert p.wait(30 + 10 * count) == rc
         assert signame.replace("SIGINT", "interrupted").replace("SIGTERM", "terminated").replace(
             "SIGHUP", "terminated") in p.stderr.read()
     finally:
         if p.poll() is None:
             p.kill()
-    alive = [c for c in children if _alive(c)]
+    alive = [c for c in tree if _alive(c)]
     for c in alive:                              # do not leave them to the next test
         os.kill(c, signal.SIGKILL)
     assert alive == []
-    assert not os.path.exists(folder)
+    assert not any(os.path.exists(f) for f in folders)
+
+
+def _descendants(pid):
+    out = []
+    for c in _children(pid):
+        out += [c, *_descendants(c)]
+    return out
 
 
 def _children(pid):

@@ -4,7 +4,6 @@ folder per instance; a bad N is one line and exit 2."""
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -15,7 +14,7 @@ import pytest
 from autopilot.common.cli import check_instance, gcs_ports, sim_port
 from autopilot.endpoint.process import build_parser, storage_folder
 
-from sitl import recv
+from sitl import free_instances, recv, stop
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -53,32 +52,7 @@ def test_a_bad_instance_is_one_line_and_exit_2(prog, value):
 
 def _free_instance() -> int:
     """An instance whose three ports are free on loopback (the test's own, unique)."""
-    for n in range(100 + os.getpid() % 100, 255):
-        socks = []
-        try:
-            for p in (sim_port(n), *gcs_ports(n)):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", p))
-            return n
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    pytest.skip("no free instance ports")
-
-
-def _stop(*procs):
-    for p in procs:
-        if p.poll() is None:
-            p.terminate()
-    for p in procs:
-        try:
-            p.wait(5)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait(5)
+    return free_instances(1, 100 + os.getpid() % 100)
 
 
 @pytest.mark.process
@@ -111,7 +85,7 @@ def test_instance_n_flies_on_its_ports_as_system_n_plus_1(tmp_path):
         c.mav.command_long_send(n + 1, 1, 520, 0, 0, 0, 0, 0, 0, 0, 0)
         assert recv(c, "COMMAND_ACK", 5.0, lambda m: m.command == 520) is not None
     finally:
-        _stop(ap, sim)
+        stop(ap, sim)
         for c in clients:
             c.close()
     out = ap.stdout.read()
@@ -132,7 +106,7 @@ def test_a_sysid_set_in_the_parameter_file_or_by_flag_wins_over_the_instance(tmp
         try:
             line = ap.stdout.readline()
         finally:
-            _stop(ap)
+            stop(ap)
         assert line.startswith(f"uqh-autopilot: system {want},"), line
 
 
@@ -151,7 +125,7 @@ def test_gcs_fly_as_an_instance_flies_on_its_ports_and_leaves_14540_plus_10n_to_
         assert hb is not None and hb.get_srcSystem() == n + 1
         out, err = fly.communicate(timeout=600)
     finally:
-        _stop(fly)
+        stop(fly)
         watcher.close()
     assert fly.returncode == 0, err[-2000:]
     assert "goal_reached" in out

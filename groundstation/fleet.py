@@ -1,0 +1,245 @@
+"""`uqh-gcs fly --count N`: N vehicles fly the same scenario at once (issue 17,
+docs/contract.md §2).
+
+Vehicle i (from 1) is instance K + i - 1 (K: `--instance`, default 0): its own
+`uqh-sitl` and `uqh-autopilot` on that instance's ports (sim 4560 + 10 N, this ground
+station on 14550 + 10 N, 14540 + 10 N free for a watcher), system N + 1, its report in
+OUT/vehicle-i. Each vehicle is flown by a `uqh-gcs fly --instance N` process of its own:
+the one-vehicle job, unchanged, with its clean-up on every way out. Processes rather than
+threads because a ground station's share of a flight is Python work (parsing the
+telemetry, the report and its pictures: a quarter of one flight's CPU time), which threads
+would queue behind one interpreter lock, and because one vehicle's failure then cannot
+take the others down. This process only starts them, forwards their progress lines, stops
+them on Ctrl-C, SIGTERM and SIGHUP (the same signal, so each removes its own children and
+temporary folder), and sums up: a line per vehicle, OUT/fleet.json, and the exit code of
+the worst vehicle (2 a vehicle that could not be flown > 3 a flight that did not reach
+its goal, a crash among them > 0).
+
+At --speed max each vehicle's lockstep pair gets a core of its own in turn (the last
+core first, as one vehicle), and its ground station the others.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from autopilot.common.cli import EXIT_BAD_INPUT, EXIT_NOT_REACHED, EXIT_OK, INSTANCE_MAX, gcs_ports, sim_port
+
+COUNT_MAX = 32            # vehicles at once: 3 Python processes and ~0.4 GB each (13 GB at 32)
+STOP_WAIT_S = 30.0        # a vehicle's own clean-up after a signal (its children: 5 s each, then killed)
+SEVERITY = {EXIT_OK: 0, EXIT_NOT_REACHED: 1, EXIT_BAD_INPUT: 2}   # the worst vehicle's code is the fleet's
+
+
+def check_count(count: int, first: int) -> None:
+    """--count N with --instance K (0 when not given): ValueError naming the problem."""
+    if not 1 <= count <= COUNT_MAX:
+        raise ValueError(f"--count {count}: expected 1..{COUNT_MAX} vehicles")
+    if first + count - 1 > INSTANCE_MAX:
+        raise ValueError(f"--count {count} from instance {first}: the last, {first + count - 1}, is above "
+                         f"{INSTANCE_MAX} (system id N + 1 <= 255): at most {INSTANCE_MAX - first + 1} from there")
+
+
+def busy_port(instance: int) -> int | None:
+    """The first of the ports a started vehicle binds (its sim link, this ground station's)
+    that something else holds, or None."""
+    for port in (sim_port(instance), gcs_ports(instance)[0]):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return port
+        finally:
+            s.close()
+    return None
+
+
+def worst(codes) -> int:
+    """The fleet's exit code: that of the worst vehicle; a code that is none of the
+    contract's (a ground station that died) counts as a flight that did not reach its goal."""
+    codes = [c if c in SEVERITY else EXIT_NOT_REACHED for c in codes]
+    return max(codes, key=SEVERITY.__getitem__, default=EXIT_OK)
+
+
+@dataclass
+class Vehicle:
+    number: int                 # from 1: OUT/vehicle-NUMBER
+    instance: int
+    folder: Path
+    proc: subprocess.Popen | None = None
+    out: list = field(default_factory=list)     # its stdout: the summary line
+    err: list = field(default_factory=list)     # its stderr's last lines
+    readers: list = field(default_factory=list)
+
+    @property
+    def sysid(self) -> int:
+        return self.instance + 1
+
+    def label(self) -> str:
+        return f"vehicle {self.number} (instance {self.instance}, system {self.sysid})"
+
+    def summary_line(self) -> str:
+        rc = self.proc.returncode
+        if self.out:
+            return f"{self.label()}: {self.out[-1]}"
+        if rc < 0:
+            why = f"its ground station was killed ({signal.Signals(-rc).name}), no report"
+        else:
+            last = self.err[-1] if self.err else "no message"
+            why = (last.removeprefix("uqh-gcs: ") if last.startswith("uqh-gcs: ") else last) + f" (exit {rc})"
+        return f"{self.label()}: {why}"
+
+
+class _Forward:
+    """A vehicle's stderr to ours, each line named by its vehicle; a closed stderr of
+    ours never stops a flight."""
+
+    lock = threading.Lock()
+
+    def __init__(self, v: Vehicle):
+        self.v = v
+
+    def __call__(self, stream):
+        prefix = f"vehicle {self.v.number}: "
+        for line in stream:
+            line = line.rstrip("\n")
+            self.v.err[:] = (self.v.err + [line])[-20:]
+            text = f"uqh-gcs: {prefix}{line[9:]}" if line.startswith("uqh-gcs: ") else prefix + line
+            with self.lock:
+                try:
+                    print(text, file=sys.stderr, flush=True)
+                except (OSError, ValueError):
+                    pass
+
+
+def _collect(v: Vehicle):
+    def read(stream):
+        for line in stream:
+            if line.strip():
+                v.out.append(line.rstrip("\n"))
+    return read
+
+
+def vehicle_command(v: Vehicle, scenario: str, speed: str, seed: int, core: int | None) -> list:
+    cmd = [sys.executable, "-m", "groundstation.cli", "fly", scenario, "--instance", str(v.instance),
+           "--out", str(v.folder), "--speed", speed, "--seed", str(seed)]
+    if core is not None:
+        cmd += ["--lockstep-core", str(core)]
+    return cmd
+
+
+def fly_fleet(scenario: str, out: Path, count: int, first: int, speed: str = "max", seed: int = 0) -> int:
+    """Fly `scenario` on `count` vehicles at once (instances first..first + count - 1);
+    the exit code of the worst. KeyboardInterrupt (Ctrl-C, or cli.Terminated for SIGTERM
+    and SIGHUP) stops every vehicle with the same signal before it goes on up."""
+    for n in range(first, first + count):
+        port = busy_port(n)
+        if port is not None:
+            print(f"uqh-gcs: error: --count {count}: instance {n}'s port {port} is in use (another vehicle or "
+                  f"ground station?): choose another --instance", file=sys.stderr)
+            return EXIT_BAD_INPUT
+    cores = sorted(os.sched_getaffinity(0))
+    fleet = [Vehicle(i + 1, first + i, out / f"vehicle-{i + 1}") for i in range(count)]
+    wall0 = time.perf_counter()
+    try:
+        for i, v in enumerate(fleet):
+            core = cores[-1 - i % len(cores)] if speed == "max" and len(cores) > 1 else None
+            v.proc = subprocess.Popen(vehicle_command(v, scenario, speed, seed, core), stdin=subprocess.DEVNULL,
+                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                      start_new_session=True)   # a signal reaches it from us, in order
+            for stream, fn in ((v.proc.stdout, _collect(v)), (v.proc.stderr, _Forward(v))):
+                th = threading.Thread(target=fn, args=(stream,), daemon=True)
+                th.start()
+                v.readers.append(th)
+        for v in fleet:
+            v.proc.wait()
+    except BaseException as e:
+        stop(fleet, getattr(e, "signum", signal.SIGINT) if isinstance(e, KeyboardInterrupt) else signal.SIGTERM)
+        raise
+    wall = time.perf_counter() - wall0
+    for v in fleet:
+        for th in v.readers:
+            th.join(timeout=5.0)
+    for v in fleet:
+        print(v.summary_line())
+    codes = [v.proc.returncode for v in fleet]
+    _write_fleet(out, fleet, wall)
+    reached = sum(c == EXIT_OK for c in codes)
+    print(f"{count} vehicles: {reached} of {count} goal_reached | wall {wall:.1f} s -> {out}")
+    return worst(codes)
+
+
+def _write_fleet(out: Path, fleet, wall: float) -> None:
+    """OUT/fleet.json: who flew where (instance, system id, ports) and how it ended;
+    written when at least one vehicle wrote its report."""
+    if not any((v.folder / "summary.json").exists() for v in fleet):
+        return
+    rows = []
+    for v in fleet:
+        row = {"vehicle": v.number, "folder": v.folder.name, "instance": v.instance, "system_id": v.sysid,
+               "sim_port": sim_port(v.instance), "gcs_port": gcs_ports(v.instance)[0],
+               "watch_port": gcs_ports(v.instance)[1], "exit_code": v.proc.returncode}
+        try:
+            s = json.loads((v.folder / "summary.json").read_text())
+            row.update({k: s.get(k) for k in ("outcome", "flight_time_s", "sim_time_s", "wall_time_s")})
+        except (OSError, ValueError):
+            row["outcome"] = None
+        rows.append(row)
+    tmp = out / ".fleet.json.tmp"
+    tmp.write_text(json.dumps({"vehicles": rows, "wall_time_s": round(wall, 3)}, indent=2) + "\n")
+    os.replace(tmp, out / "fleet.json")
+
+
+def stop(fleet, signum: int, wait_s: float = STOP_WAIT_S) -> None:
+    """Every vehicle still flying gets `signum` and stops its own children and removes its
+    folder; one that has not ended after wait_s is killed, its children first."""
+    main = threading.current_thread() is threading.main_thread()
+    if main:     # a second Ctrl-C must not cut this short
+        before = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    try:
+        running = [v.proc for v in fleet if v.proc is not None and v.proc.poll() is None]
+        for p in running:
+            try:
+                p.send_signal(signum)
+            except OSError:
+                pass
+        end = time.monotonic() + wait_s
+        for p in running:
+            try:
+                p.wait(timeout=max(end - time.monotonic(), 0.1))
+            except subprocess.TimeoutExpired:
+                for child in _children(p.pid):
+                    _kill(child)
+                p.kill()
+                p.wait(timeout=5)
+    finally:
+        if main:
+            for s, h in before.items():
+                signal.signal(s, h)
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    if int(f.read().rsplit(")", 1)[1].split()[1]) == pid:
+                        out.append(int(entry))
+            except (OSError, ValueError, IndexError):
+                pass
+    return out
+
+
+def _kill(pid: int) -> None:
+    try:
+        os.kill(pid, signal.SIGKILL)
+    except OSError:
+        pass
