@@ -410,7 +410,8 @@ def build_parser():
     p.add_argument("value", nargs="?")
     p = add("watch", cmd_watch, "live telemetry")
     p.add_argument("--duration", type=float, help="stop after this many seconds")
-    p = add("fly", cmd_fly, "start the SITL (unless --connect), fly a scenario, write the report folder")
+    p = add("fly", cmd_fly, "start the SITL (unless --connect), fly a scenario, write the report folder "
+                            "(--count N: N vehicles at once, a folder each)")
     p.add_argument("scenario", nargs="?", help="scenario YAML or bundled name (default paper-1)")
     p.add_argument("--out", default="report", help="report folder (default ./report)")
     p.add_argument("--speed", default="max", help="real-time factor or 'max' (default max)")
