@@ -4,7 +4,7 @@
     uqh-gcs [--connect URL] arm | disarm | mode NAME | takeoff ALT | start | land | rtl
     uqh-gcs [--connect URL] param list | param get NAME | param set NAME VALUE
     uqh-gcs [--connect URL] watch
-    uqh-gcs fly [SCENARIO] [--connect URL [--rebase]] [--out DIR] [--speed X] [--instance K] [--count N]
+    uqh-gcs fly [SCENARIO...] [--connect URL [--rebase]] [--out DIR] [--speed X] [--instance K] [--count N] [--watch URL]
     uqh-gcs plot DIR|flight.tlog
 
 Exit codes (docs/contract.md §2): 0 done; 2 bad input, no vehicle or a refusal (one
@@ -30,7 +30,7 @@ from autopilot.mavlink.modes import MODE_NUMBERS
 from autopilot.mavlink.links import LinkError
 
 from .client import Gcs, GcsError, avoid_state, same_items
-from .fleet import COUNT_MAX, check_count, fly_fleet
+from .fleet import COUNT_MAX, check_count, check_watch, fly_fleet
 from .formats import RALLY, FormatError, Plan, check_home, read_plan, roundest_origin, write_plan
 
 DEFAULT_CONNECT = "udpin:127.0.0.1:14550"
@@ -321,10 +321,12 @@ def cmd_watch(args):
 def cmd_fly(args):
     from .fly import fly
     from uqh_sitl.api import ScenarioError, load_scenario
+    names = args.scenario or ["paper-1"]
     try:
-        scn = load_scenario(args.scenario or "paper-1")
+        scns = [load_scenario(n) for n in names]
     except ScenarioError as e:
         return fail(str(e))
+    scn = scns[0]
     plan = read_plan(scn.source)
     if args.speed != "max":
         try:
@@ -344,18 +346,36 @@ def cmd_fly(args):
         except ValueError as e:
             return fail(str(e))
     out = Path(args.out)
-    if args.count is not None:
+    count = args.count
+    if len(names) > 1:              # one scenario per vehicle: the list is the fleet
+        if count is not None and count != len(names):
+            return fail(f"{len(names)} scenarios and --count {count}: give one scenario for every vehicle "
+                        f"(--count {len(names)}, or no --count), or one scenario for all")
+        count = len(names)
+    if count is not None:
         if connect is not None:
-            return fail("--count and --connect: give one (--count starts its vehicles)")
+            return fail("--count and --connect: give one (--count starts its vehicles)"
+                        if args.count is not None else "several scenarios and --connect: --connect flies one")
         try:
-            check_count(args.count, instance or 0)
+            check_count(count, instance or 0)
         except ValueError as e:
             return fail(str(e))
-        if args.count > 1:
-            return fly_fleet(args.scenario or "paper-1", out, args.count, instance or 0, args.speed, args.seed)
+    if args.watch is not None:
+        if count is None or count < 2:
+            return fail(f"--watch {args.watch}: for a fleet (--count N or several scenarios); one vehicle's "
+                        f"watcher port is 14540 + 10 N already")
+        try:
+            check_watch(args.watch)
+        except ValueError as e:
+            return fail(str(e))
+    if count is not None and count > 1:
+        return fly_fleet(names if len(names) > 1 else names[0], out, count, instance or 0, args.speed, args.seed,
+                         watch=args.watch)
+    watch_link = getattr(args, "watch_link", None)
     summary = fly(plan, out, speed=args.speed, seed=args.seed, connect=connect,
                   connect_timeout=args.timeout if connect else 30.0, scenario_path=scn.source,
-                  rebase=args.rebase, instance=instance, lockstep_core=args.lockstep_core)
+                  rebase=args.rebase, instance=instance, lockstep_core=args.lockstep_core,
+                  watch=watch_link if instance is not None else None)
     print(f"{plan.scenario.name}: {summary['outcome']} | flight {summary['flight_time_s']} s | "
           f"clearance {summary['min_clearance_m']} m | xtrack rms {summary['xtrack_rms_m']} m | "
           f"last 50 m {summary['xtrack_rms_last50_m']} m | sim {summary['sim_time_s']} s in "
@@ -412,7 +432,8 @@ def build_parser():
     p.add_argument("--duration", type=float, help="stop after this many seconds")
     p = add("fly", cmd_fly, "start the SITL (unless --connect), fly a scenario, write the report folder "
                             "(--count N: N vehicles at once, a folder each)")
-    p.add_argument("scenario", nargs="?", help="scenario YAML or bundled name (default paper-1)")
+    p.add_argument("scenario", nargs="*", help="scenario YAML or bundled name (default paper-1); several: "
+                   "a fleet, vehicle i on the i-th")
     p.add_argument("--out", default="report", help="report folder (default ./report)")
     p.add_argument("--speed", default="max", help="real-time factor or 'max' (default max)")
     p.add_argument("--seed", type=int, default=0)
@@ -425,7 +446,11 @@ def build_parser():
                    help=f"fly N vehicles at once (1..{COUNT_MAX}): instances K..K + N - 1 (K: --instance, default "
                    "0), each its own simulator and autopilot, its report in OUT/vehicle-1..N, a line each, "
                    "the worst one's exit code; 1: as without --count")
+    p.add_argument("--watch", metavar="URL",
+                   help="a fleet: every vehicle's second link to URL (udpout: or tcp:; default "
+                   "udpout:127.0.0.1:14540 + 10 K), one watcher (MAVProxy, QGC) sees them all by system id")
     p.add_argument("--lockstep-core", type=int, help=argparse.SUPPRESS)   # set by --count for each vehicle
+    p.add_argument("--watch-link", help=argparse.SUPPRESS)               # set by --count for each vehicle
     p = add("plot", cmd_plot, "Fig. 6/7 pictures from a report folder or a flight.tlog")
     p.add_argument("source")
     p.add_argument("--out", help="folder for the pictures (default: next to the source)")

@@ -1,19 +1,23 @@
-"""`uqh-gcs fly --count N`: N vehicles fly the same scenario at once (issue 17,
-docs/contract.md §2).
+"""`uqh-gcs fly --count N`: N vehicles fly at once (issue 17, docs/contract.md §2), the
+same scenario or one scenario each (`fly A.yaml B.yaml`: vehicle i flies the i-th).
 
 Vehicle i (from 1) is instance K + i - 1 (K: `--instance`, default 0): its own
 `uqh-sitl` and `uqh-autopilot` on that instance's ports (sim 4560 + 10 N, this ground
-station on 14550 + 10 N, 14540 + 10 N free for a watcher), system N + 1, its report in
-OUT/vehicle-i. Each vehicle is flown by a `uqh-gcs fly --instance N` process of its own:
-the one-vehicle job, unchanged, with its clean-up on every way out. Processes rather than
-threads because a ground station's share of a flight is Python work (parsing the
-telemetry, the report and its pictures: a quarter of one flight's CPU time), which threads
-would queue behind one interpreter lock, and because one vehicle's failure then cannot
-take the others down. This process only starts them, forwards their progress lines, stops
-them on Ctrl-C, SIGTERM and SIGHUP (the same signal, so each removes its own children and
-temporary folder), and sums up: a line per vehicle, OUT/fleet.json, and the exit code of
-the worst vehicle (2 a vehicle that could not be flown > 3 a flight that did not reach
-its goal, a crash among them > 0).
+station on 14550 + 10 N), system N + 1, its report in OUT/vehicle-i. Every vehicle's
+second link goes to one watch port (`--watch URL`, default udpout:127.0.0.1:14540 + 10 K,
+the port a watcher of vehicle 1 already uses), so one MAVProxy or QGC there sees every
+vehicle and tells them by system id. Each vehicle is flown by a `uqh-gcs fly --instance N`
+process of its own: the one-vehicle job, unchanged, with its clean-up on every way out.
+Processes rather than threads because a ground station's share of a flight is Python work
+(parsing the telemetry, the report and its pictures: a quarter of one flight's CPU time),
+which threads would queue behind one interpreter lock, and because one vehicle's failure
+then cannot take the others down. This process only starts them, forwards their progress
+lines, stops them on Ctrl-C, SIGTERM and SIGHUP (the same signal, so each removes its own
+children and temporary folder), and sums up: a line per vehicle, the closest pair,
+OUT/fleet.json, OUT/fleet.png (groundstation/fleetworld.py: the trajectories compared at
+equal sim time; not a shared physics world), and the exit code of the worst vehicle (2 a
+vehicle that could not be flown > 3 a flight that did not reach its goal, a crash or a
+collision with another vehicle among them > 0).
 
 At --speed max each vehicle's lockstep pair gets a core of its own in turn (the last
 core first, as one vehicle), and its ground station the others.
@@ -32,6 +36,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from autopilot.common.cli import EXIT_BAD_INPUT, EXIT_NOT_REACHED, EXIT_OK, INSTANCE_MAX, gcs_ports, sim_port
+
+from .fleetworld import describe, draw, home_offset, read_track, separations
 
 COUNT_MAX = 32            # vehicles at once: 3 Python processes and ~0.4 GB each (13 GB at 32)
 STOP_WAIT_S = 30.0        # a vehicle's own clean-up after a signal (its children: 5 s each, then killed)
@@ -127,18 +133,48 @@ def _collect(v: Vehicle):
     return read
 
 
-def vehicle_command(v: Vehicle, scenario: str, speed: str, seed: int, core: int | None) -> list:
+def default_watch(first: int) -> str:
+    """The fleet's watch link: 14540 + 10 K, vehicle 1's second ground-station port (the
+    contract's port for a watcher of instance K). None of the fleet's own ground stations
+    listens there (theirs are 14550 + 10 N, N >= K)."""
+    return f"udpout:127.0.0.1:{gcs_ports(first)[1]}"
+
+
+def check_watch(url: str) -> None:
+    """--watch URL: ValueError unless every vehicle can send there (udpout: or tcp:, a
+    watcher listening); a listening kind would be bound by the first vehicle only."""
+    from autopilot.mavlink.links import LinkError, parse_url
+    try:
+        spec = parse_url(url)
+    except LinkError as e:
+        raise ValueError(f"--watch {e}") from None
+    if spec.kind not in ("udpout", "tcp"):
+        raise ValueError(f"--watch {url}: every vehicle sends there, so udpout:HOST:PORT or tcp:HOST:PORT "
+                         f"(the watcher listens: mavproxy.py --master udpin:HOST:PORT)")
+
+
+def vehicle_command(v: Vehicle, scenario: str, speed: str, seed: int, core: int | None,
+                    watch: str | None = None) -> list:
     cmd = [sys.executable, "-m", "groundstation.cli", "fly", scenario, "--instance", str(v.instance),
            "--out", str(v.folder), "--speed", speed, "--seed", str(seed)]
     if core is not None:
         cmd += ["--lockstep-core", str(core)]
+    if watch is not None:
+        cmd += ["--watch-link", watch]
     return cmd
 
 
-def fly_fleet(scenario: str, out: Path, count: int, first: int, speed: str = "max", seed: int = 0) -> int:
-    """Fly `scenario` on `count` vehicles at once (instances first..first + count - 1);
-    the exit code of the worst. KeyboardInterrupt (Ctrl-C, or cli.Terminated for SIGTERM
-    and SIGHUP) stops every vehicle with the same signal before it goes on up."""
+def fly_fleet(scenarios, out: Path, count: int, first: int, speed: str = "max", seed: int = 0,
+              watch: str | None = None) -> int:
+    """Fly `count` vehicles at once (instances first..first + count - 1), vehicle i the
+    i-th of `scenarios` (one name or file: all the same); every vehicle's second link to
+    `watch` (default default_watch(first)); the exit code of the worst. KeyboardInterrupt
+    (Ctrl-C, or cli.Terminated for SIGTERM and SIGHUP) stops every vehicle with the same
+    signal before it goes on up."""
+    scenarios = [scenarios] * count if isinstance(scenarios, str) else list(scenarios)
+    if len(scenarios) != count:
+        raise ValueError(f"{len(scenarios)} scenarios for {count} vehicles")
+    watch = watch or default_watch(first)
     for n in range(first, first + count):
         port = busy_port(n)
         if port is not None:
@@ -151,7 +187,8 @@ def fly_fleet(scenario: str, out: Path, count: int, first: int, speed: str = "ma
     try:
         for i, v in enumerate(fleet):
             core = cores[-1 - i % len(cores)] if speed == "max" and len(cores) > 1 else None
-            v.proc = subprocess.Popen(vehicle_command(v, scenario, speed, seed, core), stdin=subprocess.DEVNULL,
+            v.proc = subprocess.Popen(vehicle_command(v, scenarios[i], speed, seed, core, watch),
+                                      stdin=subprocess.DEVNULL,
                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                       start_new_session=True)   # a signal reaches it from us, in order
             for stream, fn in ((v.proc.stdout, _collect(v)), (v.proc.stderr, _Forward(v))):
@@ -167,33 +204,80 @@ def fly_fleet(scenario: str, out: Path, count: int, first: int, speed: str = "ma
     for v in fleet:
         for th in v.readers:
             th.join(timeout=5.0)
+    pairs = _one_world(out, fleet, scenarios)
+    hit = {}
+    for p in pairs:
+        if p.collided:
+            hit.setdefault(p.a, []).append((p.b, p))
+            hit.setdefault(p.b, []).append((p.a, p))
     for v in fleet:
-        print(v.summary_line())
+        line = v.summary_line()
+        for other, p in hit.get(v.number, []):
+            line += f"; collided with vehicle {other} ({p.min_m:.2f} m apart at t={p.t_s:.1f} s)"
+        print(line)
     codes = [v.proc.returncode for v in fleet]
-    _write_fleet(out, fleet, wall)
-    reached = sum(c == EXIT_OK for c in codes)
-    print(f"{count} vehicles: {reached} of {count} goal_reached | wall {wall:.1f} s -> {out}")
-    return worst(codes)
+    _write_fleet(out, fleet, wall, pairs, hit, watch)
+    reached = sum(c == EXIT_OK and v.number not in hit for c, v in zip(codes, fleet))
+    near = describe(pairs)
+    print(f"{count} vehicles: {reached} of {count} goal_reached" + (f" | {near}" if near else "") +
+          f" | wall {wall:.1f} s -> {out}")
+    return worst(codes + ([EXIT_NOT_REACHED] if hit else []))
 
 
-def _write_fleet(out: Path, fleet, wall: float) -> None:
-    """OUT/fleet.json: who flew where (instance, system id, ports) and how it ended;
-    written when at least one vehicle wrote its report."""
+def _one_world(out: Path, fleet, scenarios) -> list:
+    """The trajectories in vehicle 1's frame, every pair's closest approach, and
+    OUT/fleet.png; nothing when no vehicle wrote its report."""
+    if not any((v.folder / "summary.json").exists() for v in fleet):
+        return []
+    from uqh_sitl.api import body_radius_m, load_scenario
+    scns = [load_scenario(s) for s in scenarios]
+    home0 = scns[0].home
+    entries, tracks = [], []
+    for v, scn in zip(fleet, scns):
+        off = home_offset(scn.home, home0)
+        track = read_track(v.folder, v.number, off)
+        entries.append((v.number, f"vehicle {v.number} (system {v.sysid}): {scn.name}", track, scn, off))
+        if track is not None:
+            tracks.append(track)
+    key = [str(Path(s.source).resolve()) for s in scns]
+    same = {(a.number, b.number) for a in fleet for b in fleet
+            if a.number < b.number and key[a.number - 1] == key[b.number - 1]}
+    r = body_radius_m()
+    pairs = separations(tracks, {v.number: r for v in fleet}, same)
+    near = describe(pairs)
+    draw(out / "fleet.png", entries, pairs, f"{len(fleet)} vehicles" + (f": {near}" if near else ""))
+    return pairs
+
+
+def _write_fleet(out: Path, fleet, wall: float, pairs=(), hit=None, watch: str | None = None) -> None:
+    """OUT/fleet.json: who flew where (instance, system id, ports, scenario) and how it
+    ended (a vehicle that came closer to another than their radii: outcome `collision`,
+    its own flight's in `flight_outcome`), every pair's closest approach; written when at
+    least one vehicle wrote its report."""
+    hit = hit or {}
     if not any((v.folder / "summary.json").exists() for v in fleet):
         return
     rows = []
     for v in fleet:
         row = {"vehicle": v.number, "folder": v.folder.name, "instance": v.instance, "system_id": v.sysid,
                "sim_port": sim_port(v.instance), "gcs_port": gcs_ports(v.instance)[0],
-               "watch_port": gcs_ports(v.instance)[1], "exit_code": v.proc.returncode}
+               "watch": watch, "exit_code": v.proc.returncode}
         try:
             s = json.loads((v.folder / "summary.json").read_text())
-            row.update({k: s.get(k) for k in ("outcome", "flight_time_s", "sim_time_s", "wall_time_s")})
+            row.update({k: s.get(k) for k in ("scenario", "outcome", "flight_time_s", "sim_time_s", "wall_time_s")})
         except (OSError, ValueError):
             row["outcome"] = None
+        row["flight_outcome"] = row["outcome"]
+        row["collided_with"] = [other for other, _ in hit.get(v.number, [])]
+        if row["collided_with"]:
+            row["outcome"] = "collision"
         rows.append(row)
     tmp = out / ".fleet.json.tmp"
-    tmp.write_text(json.dumps({"vehicles": rows, "wall_time_s": round(wall, 3)}, indent=2) + "\n")
+    doc = {"vehicles": rows, "pairs": [p.row() for p in pairs], "wall_time_s": round(wall, 3),
+           "separation": "the truth trajectories compared at equal sim time from each vehicle's arming, in "
+                         "vehicle 1's frame; each vehicle flew in a simulator of its own (not a shared physics "
+                         "world); pairs flying the same scenario file are copies, not judged"}
+    tmp.write_text(json.dumps(doc, indent=2) + "\n")
     os.replace(tmp, out / "fleet.json")
 
 

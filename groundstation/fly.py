@@ -259,10 +259,12 @@ def _sim_crash(lines):
 
 def fly(plan: Plan, out: Path, speed: str = "max", seed: int = 0, connect: str | None = None,
         connect_timeout: float = 20.0, scenario_path: str | None = None, rebase: bool = False,
-        instance: int | None = None, lockstep_core: int | None = None) -> dict:
+        instance: int | None = None, lockstep_core: int | None = None, watch: str | None = None) -> dict:
     """instance N: the children as vehicle N (--instance N: SITL -I N's ports, system N + 1),
     this ground station on 14550 + 10 N, 14540 + 10 N left for another (MAVProxy, QGC)
-    to watch, and only system N + 1 heard there; without it, free ports. lockstep_core:
+    to watch, and only system N + 1 heard there; without it, free ports. watch (with
+    instance): the vehicle's second link goes there instead of 14540 + 10 N (a fleet's
+    one watch port, groundstation/fleet.py). lockstep_core:
     the core of the simulator and autopilot pair at --speed max (default the last one;
     `fly --count` spreads its vehicles' pairs over the cores, groundstation/fleet.py)."""
     tmp = tempfile.mkdtemp(prefix="uqh-fly-")
@@ -280,6 +282,8 @@ def fly(plan: Plan, out: Path, speed: str = "max", seed: int = 0, connect: str |
                 else:
                     p_sim, p_gcs = sim_port(instance), gcs_ports(instance)[0]
                     links = ["--instance", str(instance)]      # its default links: both GCS ports
+                    if watch is not None:                       # a fleet's: this one's, and the watch port
+                        links += ["--gcs", f"udpout:127.0.0.1:{p_gcs}", "--gcs", watch]
                 gcs = Gcs(f"udpin:127.0.0.1:{p_gcs}", tlog=tlog,
                           vehicle_sysid=None if instance is None else instance + 1)
                 cores = sorted(os.sched_getaffinity(0))

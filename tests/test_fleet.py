@@ -68,12 +68,40 @@ def test_count_1_is_the_one_vehicle_flight_and_n_goes_to_the_fleet(gcs_main, mon
         return {k: 0 for k in ("flight_time_s", "min_clearance_m", "xtrack_rms_m", "xtrack_rms_last50_m",
                                "sim_time_s", "wall_time_s")} | {"outcome": "goal_reached"}
     monkeypatch.setattr(fly_mod, "fly", one)
-    monkeypatch.setattr(cli, "fly_fleet", lambda *a: calls.append(("fleet", *a)) or 3)
+    monkeypatch.setattr(cli, "fly_fleet", lambda *a, **k: calls.append(("fleet", *a, k["watch"])) or 3)
     assert gcs_main("fly", "paper-2", "--count", "1", "--out", str(tmp_path / "r"))[0] == 0
     assert gcs_main("fly", "paper-2", "--count", "3", "--instance", "5", "--speed", "2", "--seed", "7",
                     "--out", str(tmp_path / "f"))[0] == 3
+    # several scenarios: the list is the fleet, vehicle i on the i-th (--count the same, or none)
+    assert gcs_main("fly", "paper-2", "paper-1", "--count", "2", "--out", str(tmp_path / "g"))[0] == 3
+    assert gcs_main("fly", "paper-1", "paper-2", "paper-1", "--watch", "tcp:127.0.0.1:5790",
+                    "--out", str(tmp_path / "h"))[0] == 3
     assert calls == [("one", tmp_path / "r", None),                # today's flight, today's folder
-                     ("fleet", "paper-2", tmp_path / "f", 3, 5, "2", 7)]
+                     ("fleet", "paper-2", tmp_path / "f", 3, 5, "2", 7, None),
+                     ("fleet", ["paper-2", "paper-1"], tmp_path / "g", 2, 0, "max", 0, None),
+                     ("fleet", ["paper-1", "paper-2", "paper-1"], tmp_path / "h", 3, 0, "max", 0,
+                      "tcp:127.0.0.1:5790")]
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["paper-1", "paper-2", "--count", "3"], "2 scenarios and --count 3: give one scenario for every vehicle"),
+    (["paper-1", "paper-2", "--count", "1"], "2 scenarios and --count 1"),
+    (["paper-1", "nowhere.yaml"], "nowhere.yaml: no such file"),
+    (["paper-1", "paper-2", "--connect", "udpin:127.0.0.1:1"], "several scenarios and --connect"),
+    (["paper-1", "--watch", "udpout:127.0.0.1:14540"], "--watch udpout:127.0.0.1:14540: for a fleet"),
+    (["paper-1", "--count", "2", "--watch", "udpin:127.0.0.1:14540"], "udpout:HOST:PORT or tcp:HOST:PORT"),
+    (["paper-1", "--count", "2", "--watch", "14540"], "--watch '14540': expected"),
+])
+def test_bad_scenario_lists_and_watch_links_are_one_line_and_exit_2(gcs_main, monkeypatch, argv, needle):
+    import groundstation.fly as fly_mod
+    started = []
+    monkeypatch.setattr(fleet.subprocess, "Popen", lambda *a, **k: started.append(a))
+    monkeypatch.setattr(fly_mod, "fly", lambda *a, **k: started.append(a))
+    rc, out, err = gcs_main("fly", *argv)
+    assert rc == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], err
+    assert started == []
 
 
 def test_the_fleet_exit_code_is_the_worst_vehicle_s():
@@ -103,7 +131,10 @@ def test_a_fleet_spreads_the_lockstep_pairs_over_the_cores(monkeypatch, tmp_path
     monkeypatch.setattr(fleet.subprocess, "Popen", Done)
     monkeypatch.setattr(fleet, "busy_port", lambda n: None)
     monkeypatch.setattr(fleet.os, "sched_getaffinity", lambda pid: {0, 1})
-    assert fleet.fly_fleet("paper-2", tmp_path / "f", 3, 7) == 0
+    assert fleet.fly_fleet(["paper-2", "paper-1", "x.yaml"], tmp_path / "f", 3, 7) == 0
+    assert [c[c.index("fly") + 1] for c in cmds] == ["paper-2", "paper-1", "x.yaml"]   # vehicle i, scenario i
+    # one watch port for all: vehicle 1's second port, 14540 + 10 K (none of the fleet's own)
+    assert [c[c.index("--watch-link") + 1] for c in cmds] == ["udpout:127.0.0.1:14610"] * 3
     assert [c[c.index("--instance") + 1] for c in cmds] == ["7", "8", "9"]
     assert [c[c.index("--out") + 1] for c in cmds] == [str(tmp_path / "f" / f"vehicle-{i}") for i in (1, 2, 3)]
     assert [c[c.index("--lockstep-core") + 1] for c in cmds] == ["1", "0", "1"]   # the last core first
@@ -196,9 +227,13 @@ def test_two_vehicles_fly_at_once_each_report_its_own(tmp_path):
     for i in (1, 2):
         assert lines[i - 1].startswith(f"vehicle {i} (instance {k + i - 1}, system {k + i}): paper-2: goal_reached")
         assert lines[i - 1].endswith(f"-> {out / f'vehicle-{i}'}")
-    assert lines[2].startswith("2 vehicles: 2 of 2 goal_reached")
-    assert sorted(f.name for f in out.iterdir()) == ["fleet.json", "vehicle-1", "vehicle-2"]
-    rows = json.loads((out / "fleet.json").read_text())["vehicles"]
+    # the same scenario twice: copies standing on one spot, the separation reported, not judged
+    assert lines[2].startswith("2 vehicles: 2 of 2 goal_reached | one scenario: separation not judged")
+    assert sorted(f.name for f in out.iterdir()) == ["fleet.json", "fleet.png", "vehicle-1", "vehicle-2"]
+    doc = json.loads((out / "fleet.json").read_text())
+    assert [(q["vehicles"], q["judged"], q["collision"]) for q in doc["pairs"]] == [([1, 2], False, False)]
+    assert doc["pairs"][0]["min_separation_m"] < 0.4
+    rows = doc["vehicles"]
     for i, row in enumerate(rows):
         folder = out / f"vehicle-{i + 1}"
         s = json.loads((folder / "summary.json").read_text())
@@ -210,3 +245,172 @@ def test_two_vehicles_fly_at_once_each_report_its_own(tmp_path):
         assert set(seen) == {(k + i + 1, 1)} and seen[(k + i + 1, 1)] > 500, seen
     ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
     assert str(out) not in ps and f"--instance {k} " not in ps
+
+
+class _NoGcs:
+    def __init__(self, *a, **k):
+        pass
+
+    def close(self):
+        pass
+
+
+@pytest.mark.parametrize("watch,links", [
+    (None, ["--instance", "140"]),                          # one vehicle: both default links, as before
+    ("udpout:127.0.0.1:14740", ["--instance", "140", "--gcs", "udpout:127.0.0.1:15950",
+                                "--gcs", "udpout:127.0.0.1:14740"]),   # a fleet's: its own, and the watch port
+])
+def test_a_fleet_vehicle_sends_its_second_link_to_the_watch_port(monkeypatch, tmp_path, watch, links):
+    import groundstation.fly as fly_mod
+    from groundstation.formats import read_plan
+    from uqh_sitl.api import load_scenario
+    seen = []
+
+    def start(self, args, name, capture=False):
+        seen.append(args)
+        raise client.GcsError("stopped here")
+    monkeypatch.setattr(fly_mod.Processes, "start", start)
+    monkeypatch.setattr(fly_mod, "Gcs", _NoGcs)
+    plan = read_plan(load_scenario("paper-2").source)
+    with pytest.raises(client.GcsError):
+        fly_mod.fly(plan, tmp_path / "r", instance=140, watch=watch)
+    cmd = seen[0]
+    assert cmd[cmd.index("autopilot") + 1:cmd.index("--storage")] == links
+
+
+def _track(v, t0, pts, hz=50):
+    """A straight-line track through pts (x, y, z), one row per 1/hz s from t0."""
+    from groundstation.fleetworld import Track
+    import numpy as np
+    return Track(v, np.arange(len(pts), dtype=np.int64) + round(t0 * hz), np.asarray(pts, dtype=float))
+
+
+def test_separation_is_the_closest_approach_at_equal_sim_time():
+    import numpy as np
+    from groundstation.fleetworld import separations
+    s = np.linspace(0.0, 1.0, 201)                       # 4 s at 50 Hz
+    east = [(80 * u, 0.0, 10.0) for u in s]              # (0, 0) -> (80, 0)
+    north = [(40.0, -40 + 80 * u, 10.0) for u in s]      # (40, -40) -> (40, 40): the same point at 2 s
+    late = [(40.0, -40 + 80 * u, 10.0) for u in s]       # the same path one second later
+    apart = [(80 * u, 30.0, 10.0) for u in s]            # 30 m north of the first, abreast
+    parked = [(40.0, 1.0 - 0.1 * i, 0.0) for i in range(11)]   # on the ground, still by 0.2 s, at (40, 0)
+    tracks = [_track(1, 0.0, east), _track(2, 0.0, north), _track(3, 1.0, late), _track(4, 0.0, apart),
+              _track(5, 0.0, parked)]
+    pairs = {(p.a, p.b): p for p in separations(tracks, {1: 0.2, 2: 0.2, 3: 0.2, 4: 0.25, 5: 0.2})}
+    assert pairs[(1, 2)].min_m < 1e-9 and pairs[(1, 2)].t_s == pytest.approx(2.0) and pairs[(1, 2)].collided
+    assert pairs[(1, 2)].where == pytest.approx((40.0, 0.0))
+    # a second late, the crossing point is passed 20 m apart at best: (d / sqrt 2) at 20 m/s relative
+    assert pairs[(1, 3)].min_m == pytest.approx(20 / 2 ** 0.5, abs=0.01) and not pairs[(1, 3)].collided
+    assert pairs[(1, 4)].min_m == pytest.approx(30.0) and pairs[(1, 4)].limit_m == pytest.approx(0.45)
+    assert not pairs[(1, 4)].collided
+    assert pairs[(3, 4)].min_m == pytest.approx(25 * 2 ** 0.5)        # at 3.25 s: (40, 5) and (65, 30)
+    # after its end (landed) a vehicle stays where it ended: 2 flies 10 m over 5's last point at 2 s
+    assert pairs[(2, 5)].min_m == pytest.approx(10.0) and pairs[(2, 5)].t_s == pytest.approx(2.0)
+
+
+def test_two_vehicles_passing_through_each_other_between_rows_collide():
+    """Head-on at 20 m/s each: 0.8 m per row; sampled only at the rows, the closest would be
+    0.4 m, not a collision; between the rows the two are 0 m apart."""
+    from groundstation.fleetworld import separations
+    a = [(0.4 * i, 0.0, 10.0) for i in range(101)]
+    b = [(40.2 - 0.4 * i, 0.0, 10.0) for i in range(101)]
+    (p,) = separations([_track(1, 0.0, a), _track(2, 0.0, b)], {1: 0.2, 2: 0.2})
+    assert p.min_m < 1e-9 and p.collided and p.t_s == pytest.approx(50.25 / 50)
+
+
+def test_copies_of_one_scenario_are_reported_but_not_judged():
+    from groundstation.fleetworld import describe, separations
+    same = [(float(i), 0.0, 10.0) for i in range(50)]
+    (p,) = separations([_track(1, 0.0, same), _track(2, 0.0, same)], {1: 0.2, 2: 0.2}, same={(1, 2)})
+    assert p.min_m == 0.0 and not p.judged and not p.collided
+    assert describe([p]) == "one scenario: separation not judged"
+
+
+def test_homes_apart_are_placed_by_latitude_and_longitude():
+    from groundstation.fleetworld import home_offset
+    x, y, z = home_offset((48.6656 + 0.001, 6.1557, 205.0), (48.6656, 6.1557, 200.0))
+    assert (x, z) == (pytest.approx(0.0, abs=1e-6), 5.0) and y == pytest.approx(111.2, abs=0.2)
+    x, y, _ = home_offset((48.6656, 6.1557 + 0.001, 200.0), (48.6656, 6.1557, 200.0))
+    assert x == pytest.approx(73.6, abs=0.2) and y == pytest.approx(0.0, abs=0.01)
+
+
+# Three vehicles, a scenario each (no obstacle in anyone's way): 1 flies east along y = 0,
+# 2 north along x = 40, through 1's path at the same time (both reach (40, 0) after 40 m
+# at 5 m/s); 3 flies abreast of 1, 30 m to its north. The obstacle is 3's only, off every path.
+CROSSING = {
+    "cross-east": "start: [0, 0]\nstart_heading_deg: 0\npath: [[0, 0], [80, 0]]\n",
+    "cross-north": "start: [40, -40]\nstart_heading_deg: 90\npath: [[40, -40], [40, 40]]\n",
+    "abreast": "start: [0, 30]\nstart_heading_deg: 0\npath: [[0, 30], [80, 30]]\n"
+               "obstacles:\n  - polygon: [[20, 10], [26, 10], [26, 16], [20, 16]]\n",
+}
+
+
+def _heartbeats(port: int, seen: dict, stop_at: float, done):
+    """A pymavlink listener on the watch port: the vehicles' system ids it hears a HEARTBEAT
+    from (the simulator never sends there), until stop_at or done() is set."""
+    os.environ.setdefault("MAVLINK20", "1")
+    from pymavlink import mavutil
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    try:
+        while time.monotonic() < stop_at and not done.is_set():
+            m = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
+            if m is not None and m.autopilot != mav.MAV_AUTOPILOT_INVALID:
+                seen[m.get_srcSystem()] = seen.get(m.get_srcSystem(), 0) + 1
+    finally:
+        conn.close()
+
+
+@pytest.mark.process
+def test_three_vehicles_on_three_scenarios_two_collide_one_watcher_hears_all(tmp_path):
+    import threading
+    from sitl import free_instances, stop
+    k = free_instances(3, FLEET_FIRST + (os.getpid() + 7) % 40)
+    files = []
+    for name, body in CROSSING.items():
+        f = tmp_path / f"{name}.yaml"
+        f.write_text(f"name: {name}\naltitude: 10\nspeed: 5\nduration: 60\n{body}")
+        files.append(str(f))
+    out = tmp_path / "rep"
+    watch = 14540 + 10 * k                 # the default watch port: vehicle 1's second port
+    seen, done = {}, threading.Event()
+    th = threading.Thread(target=_heartbeats, args=(watch, seen, time.monotonic() + 400, done), daemon=True)
+    th.start()
+    time.sleep(0.5)                        # bound before the vehicles send
+    p = subprocess.Popen([sys.executable, "-m", "groundstation.cli", "fly", *files, "--instance", str(k),
+                          "--out", str(out)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)})
+    try:
+        stdout, stderr = p.communicate(timeout=400)
+    finally:
+        stop(p, wait_s=40)
+        done.set()
+        th.join(timeout=5)
+    # every vehicle was heard on the one watch port, by its own system id, and no other system
+    assert set(seen) == {k + 1, k + 2, k + 3} and min(seen.values()) >= 3, seen
+    assert p.returncode == 3, stderr[-3000:]             # a collision between vehicles: short of the goal
+    lines = stdout.strip().splitlines()
+    assert len(lines) == 4, stdout
+    for i, name in enumerate(CROSSING):
+        assert lines[i].startswith(f"vehicle {i + 1} (instance {k + i}, system {k + i + 1}): {name}: goal_reached")
+    for i in range(3):
+        assert f"-> {out / f'vehicle-{i + 1}'}" in lines[i]
+    assert "; collided with vehicle 2 (" in lines[0] and "; collided with vehicle 1 (" in lines[1]
+    assert "collided" not in lines[2]
+    assert lines[3].startswith("3 vehicles: 1 of 3 goal_reached | closest 1-2 ") and "1 collision between" in lines[3]
+    doc = json.loads((out / "fleet.json").read_text())
+    rows = doc["vehicles"]
+    assert [(r["scenario"], r["outcome"], r["flight_outcome"], r["collided_with"]) for r in rows] == [
+        ("cross-east", "collision", "goal_reached", [2]), ("cross-north", "collision", "goal_reached", [1]),
+        ("abreast", "goal_reached", "goal_reached", [])]
+    assert {r["watch"] for r in rows} == {f"udpout:127.0.0.1:{watch}"}
+    pairs = {tuple(q["vehicles"]): q for q in doc["pairs"]}
+    assert set(pairs) == {(1, 2), (1, 3), (2, 3)}
+    assert pairs[(1, 2)]["collision"] and pairs[(1, 2)]["min_separation_m"] < 0.4 == pairs[(1, 2)]["radii_sum_m"]
+    assert pairs[(1, 2)]["at_xy"] == pytest.approx([40, 0], abs=1.0)
+    assert pairs[(1, 3)]["min_separation_m"] == pytest.approx(30.0, abs=0.5) and not pairs[(1, 3)]["collision"]
+    # 2 at (40, s - 40), 3 at (s, 30): closest at s = 55, sqrt(15^2 + 15^2)
+    assert pairs[(2, 3)]["min_separation_m"] == pytest.approx(21.21, abs=0.5) and not pairs[(2, 3)]["collision"]
+    assert (out / "fleet.png").stat().st_size > 20000
+    for i in range(3):
+        seen_t = _systems(out / f"vehicle-{i + 1}" / "flight.tlog")
+        assert set(seen_t) == {(k + i + 1, 1)}, seen_t      # each ground station heard its own vehicle only

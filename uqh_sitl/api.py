@@ -24,7 +24,7 @@ from .world.obstacles import World
 
 __all__ = ["COLUMNS", "DEFAULT_HOME", "Impact", "Outcome", "RunResult", "Scenario", "ScenarioError", "TruthRow",
            "World", "crash_line", "load_scenario", "parse_crash_line", "parse_scenario", "path_xtrack",
-           "plot_report", "read_truth_log", "simulator_command", "write_report"]
+           "plot_report", "read_truth_log", "simulator_command", "write_report", "body_radius_m"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,6 +47,13 @@ class TruthRow:
     def motors_off(self) -> bool:
         """Every motor command 0: disarmed (or, for a moment in the air, all saturated low)."""
         return all(m == 0.0 for m in self.motors)
+
+
+def body_radius_m() -> float:
+    """The radius of the body disk the simulator process checks against obstacles: its
+    vehicle file's arm length L_m (runner/process.py; the bundled Qball-X4: 0.2 m)."""
+    from .model.vehicle import load_vehicle
+    return load_vehicle().L_m
 
 
 def read_truth_log(path: str | Path) -> list[TruthRow]:
