@@ -125,43 +125,51 @@ def draw(out_png: Path, entries: list, pairs: list[Pair], title: str) -> None:
     from matplotlib.patches import Polygon as MplPolygon
 
     fig, ax = plt.subplots(figsize=(8, 6))
-    drawn = set()
-    for _, _, _, scn, off in entries:
-        for o in scn.obstacles:
-            if hasattr(o, "vertices"):
-                verts = tuple((x + off[0], y + off[1]) for x, y in o.vertices)
-                key = ("p", tuple((round(x, 2), round(y, 2)) for x, y in verts))
-                if key not in drawn:
-                    ax.add_patch(MplPolygon(verts, closed=True, fc="tab:red", ec="darkred", alpha=0.35,
-                                            label=None if drawn else "obstacle"))
-            else:
-                c = (o.center[0] + off[0], o.center[1] + off[1])
-                key = ("c", round(c[0], 2), round(c[1], 2), round(o.radius, 2))
-                if key not in drawn:
-                    ax.add_patch(plt.Circle(c, o.radius, fc="tab:red", ec="darkred", alpha=0.35,
-                                            label=None if drawn else "obstacle"))
-            drawn.add(key)
     colours = plt.get_cmap("tab10")
+    drawn = {}            # an obstacle -> the vehicles whose scenario holds it
+    for n, (v, _, _, scn, off) in enumerate(entries):
+        for o in scn.obstacles:
+            shape = _shape(o, off)
+            drawn.setdefault(shape, (shape, []))[1].append(n)
+    one_world = all(len(ns) == len(entries) for _, ns in drawn.values())
+    label = "obstacle" + ("" if one_world else " (edge: whose scenario)")
+    for shape, ns in drawn.values():
+        # each scenario's obstacles are its vehicle's world only: edged in that vehicle's colour
+        ec = "darkred" if one_world else colours(ns[0] % 10)
+        style = dict(fc="tab:red", ec=ec, alpha=0.35, lw=1.5, label=label)
+        label = None
+        if shape[0] == "p":
+            ax.add_patch(MplPolygon(shape[1], closed=True, **style))
+        else:
+            ax.add_patch(plt.Circle(shape[1], shape[2], **style))
+    starts = {}
     for n, (v, label, track, scn, off) in enumerate(entries):
         col = colours(n % 10)
+        lw = 1.4 + 1.6 * (len(entries) - 1 - n) / max(len(entries) - 1, 1)   # copies of one path stay visible
         path = np.array([(x + off[0], y + off[1]) for x, y in scn.path])
         ax.plot(path[:, 0], path[:, 1], ls=":", lw=0.8, color=col)
         sx, sy = scn.start[0] + off[0], scn.start[1] + off[1]
         gx, gy = scn.goal[0] + off[0], scn.goal[1] + off[1]
         if track is not None:
-            ax.plot(track.xyz[:, 0], track.xyz[:, 1], lw=1.6, color=col, label=label)
+            ax.plot(track.xyz[:, 0], track.xyz[:, 1], lw=lw, color=col, label=label)
         else:
-            ax.plot([], [], lw=1.6, color=col, label=label + " (no trajectory)")
+            ax.plot([], [], lw=lw, color=col, label=label + " (no trajectory)")
         ax.plot(sx, sy, "o", ms=8, mfc="white", mec=col, mew=2)
         ax.plot(gx, gy, "*", ms=14, color=col, mec="black", mew=0.5)
-        ax.annotate(str(v), (sx, sy), xytext=(6, 6), textcoords="offset points", color=col, weight="bold")
+        here = starts.setdefault((round(sx, 1), round(sy, 1)), [])
+        ax.annotate(str(v), (sx, sy), xytext=(6 + 9 * len(here), 6), textcoords="offset points", color=col,
+                    weight="bold")
+        here.append(v)
     ax.plot([], [], "o", ms=8, mfc="white", mec="grey", mew=2, ls="none", label="start")
     ax.plot([], [], "*", ms=12, color="grey", mec="black", mew=0.5, ls="none", label="goal")
     hit = [p for p in pairs if p.collided]
+    at = {}
     for p in hit:
         ax.plot(*p.where, "X", ms=14, color="black")
-        ax.annotate(f"{p.a}-{p.b}: {p.min_m:.2f} m at t={p.t_s:.1f} s", p.where, xytext=(8, -14),
+        here = at.setdefault((round(p.where[0]), round(p.where[1])), [])
+        ax.annotate(f"{p.a}-{p.b}: {p.min_m:.2f} m at t={p.t_s:.1f} s", p.where, xytext=(8, -14 - 12 * len(here)),
                     textcoords="offset points", fontsize=9)
+        here.append(p)
     if hit:
         ax.plot([], [], "X", ms=10, color="black", ls="none", label="vehicles collided")
     ax.set_aspect("equal", adjustable="datalim")
@@ -175,6 +183,13 @@ def draw(out_png: Path, entries: list, pairs: list[Pair], title: str) -> None:
     fig.savefig(tmp, dpi=110)
     plt.close(fig)
     tmp.replace(out_png)
+
+
+def _shape(o, off) -> tuple:
+    """An obstacle in the fleet's frame, to the centimetre: ("p", vertices) or ("c", centre, radius)."""
+    if hasattr(o, "vertices"):
+        return ("p", tuple((round(x + off[0], 2), round(y + off[1], 2)) for x, y in o.vertices))
+    return ("c", (round(o.center[0] + off[0], 2), round(o.center[1] + off[1], 2)), round(o.radius, 2))
 
 
 def describe(pairs: list[Pair]) -> str:
