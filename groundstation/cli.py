@@ -365,7 +365,7 @@ def cmd_fly(args):
             return fail(f"--watch {args.watch}: for a fleet (--count N or several scenarios); one vehicle's "
                         f"watcher port is 14540 + 10 N already")
         try:
-            check_watch(args.watch)
+            check_watch(args.watch, instance or 0, count)
         except ValueError as e:
             return fail(str(e))
     if count is not None and count > 1:

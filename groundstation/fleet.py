@@ -140,9 +140,10 @@ def default_watch(first: int) -> str:
     return f"udpout:127.0.0.1:{gcs_ports(first)[1]}"
 
 
-def check_watch(url: str) -> None:
+def check_watch(url: str, first: int = 0, count: int = 0) -> None:
     """--watch URL: ValueError unless every vehicle can send there (udpout: or tcp:, a
-    watcher listening); a listening kind would be bound by the first vehicle only."""
+    watcher listening; a listening kind would be bound by the first vehicle only) and,
+    on loopback, it is none of the ports the fleet's vehicles use themselves."""
     from autopilot.mavlink.links import LinkError, parse_url
     try:
         spec = parse_url(url)
@@ -151,6 +152,12 @@ def check_watch(url: str) -> None:
     if spec.kind not in ("udpout", "tcp"):
         raise ValueError(f"--watch {url}: every vehicle sends there, so udpout:HOST:PORT or tcp:HOST:PORT "
                          f"(the watcher listens: mavproxy.py --master udpin:HOST:PORT)")
+    if spec.host in ("127.0.0.1", "localhost", "::1") and spec.kind == "udpout":
+        for n in range(first, first + count):
+            if spec.port in (sim_port(n), gcs_ports(n)[0]):
+                what = "simulator link" if spec.port == sim_port(n) else "own ground-station port"
+                raise ValueError(f"--watch {url}: port {spec.port} is vehicle {n - first + 1}'s {what} "
+                                 f"(instance {n}): choose another (default {default_watch(first)})")
 
 
 def vehicle_command(v: Vehicle, scenario: str, speed: str, seed: int, core: int | None,

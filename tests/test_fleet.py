@@ -91,6 +91,10 @@ def test_count_1_is_the_one_vehicle_flight_and_n_goes_to_the_fleet(gcs_main, mon
     (["paper-1", "--watch", "udpout:127.0.0.1:14540"], "--watch udpout:127.0.0.1:14540: for a fleet"),
     (["paper-1", "--count", "2", "--watch", "udpin:127.0.0.1:14540"], "udpout:HOST:PORT or tcp:HOST:PORT"),
     (["paper-1", "--count", "2", "--watch", "14540"], "--watch '14540': expected"),
+    (["paper-1", "--count", "3", "--watch", "udpout:127.0.0.1:14560"],
+     "port 14560 is vehicle 2's own ground-station port (instance 1)"),
+    (["paper-1", "--count", "2", "--instance", "4", "--watch", "udpout:localhost:4610"],
+     "port 4610 is vehicle 2's simulator link (instance 5)"),
 ])
 def test_bad_scenario_lists_and_watch_links_are_one_line_and_exit_2(gcs_main, monkeypatch, argv, needle):
     import groundstation.fly as fly_mod
@@ -138,6 +142,9 @@ def test_a_fleet_spreads_the_lockstep_pairs_over_the_cores(monkeypatch, tmp_path
     assert [c[c.index("--instance") + 1] for c in cmds] == ["7", "8", "9"]
     assert [c[c.index("--out") + 1] for c in cmds] == [str(tmp_path / "f" / f"vehicle-{i}") for i in (1, 2, 3)]
     assert [c[c.index("--lockstep-core") + 1] for c in cmds] == ["1", "0", "1"]   # the last core first
+    cmds.clear()
+    fleet.fly_fleet("paper-2", tmp_path / "q", 2, 1)           # a fleet from 1: QGC's 14550
+    assert [c[c.index("--watch-link") + 1] for c in cmds] == ["udpout:127.0.0.1:14550"] * 2
     cmds.clear()
     fleet.fly_fleet("paper-2", tmp_path / "g", 2, 0, speed="4")
     assert not any("--lockstep-core" in c for c in cmds)       # real time: no pinning, as one vehicle
