@@ -19,7 +19,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from .avoidance.obstacle_db import ObstacleDbConfig, SensedConfig, SensedObstacles
+from .avoidance.obstacle_db import ObstacleDbConfig, SensedConfig, SensedObstacles, carry_sides
 from .avoidance.planner import DetourPlanner, PlannerConfig
 from .avoidance.safety import Behaviour, SafetyConfig, SafetyLayer
 from .avoidance.zones import SafetyZones
@@ -40,6 +40,12 @@ from .navigation.navigator import NavConfig, Navigator
 from .navigation.snapshot import NavSnapshot, snapshot_of
 from .params import Params
 from .radio import N_CHANNELS, Radio, RadioConfig
+
+
+# with sensed obstacles: a course demand this far off the motion (cos 45 deg) above this
+# speed is flown as a velocity (FlightStack._range_limit)
+TURN_COS = math.cos(math.radians(45.0))
+TURN_MIN_MPS = 2.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -400,22 +406,33 @@ class FlightStack:
             margin, gap, fence_margin = self._zones_key
             zones = SafetyZones(self.obstacles + list(shapes), margin, gap, inclusion=self.inclusion,
                                 fence_margin_m=fence_margin)
-            f.set_planner(DetourPlanner(zones, self._planner_cfg()))
+            f.set_planner(DetourPlanner(zones, self._planner_cfg()), sides=carry_sides)
             so.replans += 1
             f.events.append(SensedReplan(len(shapes), d))
 
     def _range_limit(self, sp, m):
         """A course no faster than the vehicle can stop from within the range its sensor
-        sees clear along it (less AVOID_MARGIN); sp itself when that is not less."""
+        sees clear along it (less AVOID_MARGIN); and a course far off the vehicle's motion
+        (a re-planned route that turns back) flown as the velocity it asks for, so that
+        the velocity loop brakes the motion it has (the course loop turns the velocity at
+        the speed it has, the turn first: a wide arc at speed into what made it re-plan,
+        which the safety layer, seeing a demand away from it, does not stop); sp itself
+        when neither applies."""
         if sp.horizontal != COURSE:
             return sp
         cap = self.sensed.speed_cap(m.t, sp.course_rad, m.psi)
-        if sp.speed_mps <= cap:
+        turn = m.vx * m.vx + m.vy * m.vy > TURN_MIN_MPS * TURN_MIN_MPS and \
+            math.cos(sp.course_rad - math.atan2(m.vy, m.vx)) < TURN_COS
+        if sp.speed_mps <= cap and not turn:
             return sp
         out = self._sp_range
         for name in Setpoint.__slots__:
             setattr(out, name, getattr(sp, name))
-        out.speed_mps = cap
+        v = cap if cap < sp.speed_mps else sp.speed_mps
+        if turn:
+            out.horizontal = VELOCITY
+            out.vx_mps, out.vy_mps = v * math.cos(sp.course_rad), v * math.sin(sp.course_rad)
+        out.speed_mps = v
         out.accel_fwd_mps2 = 0.0
         return out
 

@@ -394,3 +394,143 @@ def test_uqh_gcs_fly_senses_an_unknown_obstacle_through_the_simulator_link(tmp_p
     summary = json.loads((out / "summary.json").read_text())
     assert summary["outcome"] == "goal_reached" and not summary["collided"] and summary["min_clearance_m"] > 2.0
     assert yaml.safe_load((out / "scenario.yaml").read_text())["obstacles"][0]["known"] is False
+
+
+# -- 5. h-sensed2: the collisions at 10 m/s (docs/notes/h-sensed.md) ------------------------------
+import types  # noqa: E402
+
+import autopilot.flight as flight_mod  # noqa: E402
+from autopilot.avoidance.obstacle_db import carry_sides  # noqa: E402
+from autopilot.avoidance.zones import SafetyZones  # noqa: E402
+from autopilot.common.messages import COURSE, VELOCITY, Setpoint  # noqa: E402
+from autopilot.flight import FlightStack  # noqa: E402
+
+# two seeded forests of bench/sensed.py (field("forest", 49) and ("forest", 0)): trees
+# (x, y, radius) nobody uploaded, a 200 m leg east at 10 m/s
+FOREST_49 = [
+    (145.89618466917761, 20.364439893252573, 1.6966021120202823),
+    (103.8553787500047, -34.07011626317175, 0.592599077429782),
+    (125.53602119458937, 30.4989687981122, 1.1148673533777314),
+    (75.77369455530336, -26.85761270292076, 0.6424689623114617),
+    (30.518594633838507, -28.603093068546144, 1.8879658514558606),
+    (45.304037761365144, -8.63724705144299, 1.0242277833738187),
+    (145.46508184387187, -22.920762832280026, 1.9733893426134372),
+    (85.56635654172115, 9.338322864403494, 2.4467988692013156),
+    (161.7442874832022, 37.88952232118851, 2.1416488663690654),
+    (92.53732549721028, 37.10314395263471, 2.030425275678389),
+    (107.23485198817477, 4.757116299226368, 1.9917205490121161),
+    (164.43771439926397, -8.538869110283258, 1.5218632199312798),
+    (131.25133082056968, 3.146892525513323, 1.3277542742935178),
+    (52.72794320810244, 13.975941669367927, 1.8458297070683398),
+    (125.89535572307197, -35.05485766108463, 1.72232263581526),
+    (69.45112625253546, 22.19966129847237, 1.8821536665823613),
+    (73.83630208430262, -6.173167066268533, 2.2797938833046407),
+    (32.484882980760034, 2.8369497232787495, 0.5253362721454984),
+    (43.41940279019242, 39.1688306673324, 1.5108775944831543),
+    (99.02647008103902, -15.856303406255947, 1.3291889359909523),
+    (33.69037926399988, 18.799095739015648, 0.8025295946977333),
+    (124.03666764779658, -14.538307007840814, 1.4308313511814232),
+    (56.33475713611811, -37.774201624872944, 0.9160154781162129),
+    (101.21504272817057, 21.525761015525333, 0.7384752672287993),
+    (64.73620141492859, 39.76732573263041, 2.273437918471685),
+    (165.05420217889147, -36.27213756933198, 2.013581042476169),
+    (159.21084159518128, 6.755077147825766, 0.6279134497416501),
+    (142.97834844159843, 39.1694150380269, 2.238636599999868),
+    (58.95948624849825, -19.538091755944222, 0.9292825275253007),
+]
+FOREST_0 = [
+    (102.72795445111012, 27.32853754515459, 0.6254541908931963),
+    (116.29267023625115, -3.9848061086982156, 0.6504625235618104),
+    (147.07819963321953, 23.99228904160445, 2.1928924503368314),
+    (53.63744853555429, 28.88256822803538, 1.3209915227822457),
+    (43.23551489418474, -25.063254400988253, 1.0408601367982475),
+    (154.91691723115346, -5.809697272237592, 1.6306923326189113),
+    (107.4592030603491, -21.740231296170887, 1.2505681145463994),
+    (74.92441381752829, 5.546000829496698, 2.354393373817129),
+    (81.74954840698098, -33.973646081360144, 1.0426460071128858),
+    (153.02357491718442, -35.92737075691838, 2.0319843053652145),
+    (75.72552696812195, 35.411296257163585, 2.4307605726288295),
+    (34.171729567550784, 23.28054282157197, 2.2326725402190837),
+    (104.52095413949532, 10.850514896069505, 0.963564923153482),
+    (134.80952467606244, 8.748272037100769, 2.440191935494113),
+    (55.11906504657159, 8.071461627451939, 1.836002801037151),
+    (63.739064243926855, -33.25626590508443, 0.789666271832574),
+    (162.24849579264054, 37.957580015100305, 2.0877834320819773),
+    (127.83563913976576, -31.847209524283393, 0.8699881242705589),
+    (91.96559564383425, -11.19950597829483, 0.5465743598934991),
+    (162.4358107712409, 12.128129710376605, 0.6685263523371097),
+    (122.7868632283188, 37.225562645785914, 2.3147027722883813),
+    (60.29723806499354, -9.240846862261911, 0.5931808577995041),
+    (109.78835354166468, -38.82190232142649, 0.9514303298531166),
+    (31.94440005970344, -8.068910877916736, 0.5835818571147906),
+]
+
+
+def _forest(trees, speed=10.0):
+    return parse_scenario({"start": [0, 0], "path": [[0, 0], [200, 0]], "speed": speed, "duration": 120,
+                           "obstacles": [{"circle": {"center": [x, y], "radius": r}, "known": False}
+                                         for x, y, r in trees]})
+
+
+def _avoided_then_hit(trees, seed, undo):
+    """The forest flown: the goal reached more than AVOID_MARGIN clear of every tree;
+    then with the fix undone (undo()): a collision."""
+    scn = _forest(trees)
+    res = run_scenario(scn, seed=seed)
+    clear = float(World(scn.obstacles).clearance(res.xs, res.ys).min())
+    assert res.outcome.value == "goal_reached" and not res.collided and clear > 2.0, clear
+    undo()
+    assert run_scenario(scn, seed=seed).collided
+
+
+def test_a_course_turned_back_from_the_motion_is_flown_as_a_velocity():
+    # flying east at 8 m/s, a re-planned route asks for a course back west: the course
+    # loop would turn at 8 m/s (the turn first), the velocity loop brakes
+    fs = FlightStack()
+    sp = Setpoint()
+    sp.horizontal, sp.course_rad, sp.speed_mps = COURSE, math.radians(170.0), 3.0
+    m = types.SimpleNamespace(t=1.0, vx=8.0, vy=0.0, psi=0.0)
+    out = fs._range_limit(sp, m)
+    assert out.horizontal == VELOCITY and out.vx_mps == pytest.approx(3.0 * math.cos(math.radians(170.0)))
+    assert sp.horizontal == COURSE                       # guidance's own setpoint is left alone
+    sp.course_rad = math.radians(30.0)                   # a bend the course loop flies: unchanged
+    assert fs._range_limit(sp, m) is sp
+    m.vx = 1.0                                           # slow: the course loop is a velocity loop there
+    sp.course_rad = math.radians(170.0)
+    assert fs._range_limit(sp, m) is sp
+
+
+@pytest.mark.flight
+def test_a_forest_where_a_turned_back_course_hit_a_tree_at_10_mps(monkeypatch):
+    # forest-49: a tree seen from 27 m, re-planned around; the route turns back and the
+    # course loop swung the vehicle round at 7-8 m/s into the next tree (the demand away
+    # from it, the safety layer let it be)
+    # undone: the turn flown as a course, as before
+    _avoided_then_hit(FOREST_49, 49, lambda: monkeypatch.setattr(flight_mod, "TURN_COS", -2.0))
+
+
+def _zones(*trees):
+    return SafetyZones([Circle((x, y), r) for x, y, r in trees], 5.0, 4.0)
+
+
+def test_latched_sides_follow_their_obstacle_when_the_zones_are_renumbered():
+    old = _zones((50.0, 12.0, 1.0), (50.0, -12.0, 1.0))
+    # the same two trees seen better (grown, moved a little) and a new one first in order
+    new = _zones((80.0, 0.0, 1.0), (50.3, 12.2, 1.6), (49.8, -12.1, 1.4))
+    assert carry_sides(old, new, {1: -1, 0: 1}) == {2: -1, 1: 1}
+    # an obstacle gone (its points cleared) takes its side with it
+    assert carry_sides(old, _zones((50.0, 12.0, 1.0)), {1: -1, 0: 1}) == {0: 1}
+    # two old zones now one (their points merged), latched both ways: Eq. 13 picks again
+    merged = SafetyZones([Polygon(((49.0, -13.0), (51.0, -13.0), (51.0, 13.0), (49.0, 13.0)))], 5.0, 4.0)
+    assert carry_sides(old, merged, {1: -1, 0: 1}) == {}
+    assert carry_sides(None, new, {0: 1}) == {}
+
+
+@pytest.mark.flight
+def test_a_forest_where_sides_kept_by_zone_index_doubled_back_into_a_tree(monkeypatch):
+    # forest-0, the turned-back course flown as a course (so that the sides alone are
+    # tested): sides latched by zone index forced routes round other trees the wrong way
+    # (a route doubling back from 10 m/s) and the vehicle hit one
+    monkeypatch.setattr(flight_mod, "TURN_COS", -2.0)
+    # undone: the sides kept by index, as before
+    _avoided_then_hit(FOREST_0, 0, lambda: monkeypatch.setattr(flight_mod, "carry_sides", lambda o, n, sides: sides))

@@ -291,6 +291,35 @@ def _shape(P: np.ndarray, U: np.ndarray, W: np.ndarray, depth_m: float):
     return Circle((float(c[0]), float(c[1])), max(r, float(W.max()), LONE_RADIUS_M))
 
 
+def carry_sides(old: SafetyZones | None, new: SafetyZones, latched: dict) -> dict:
+    """The sides latched against the zones of `old` (zone index -> +1 / -1), carried to
+    the zones of `new` by the obstacle they belong to, not by their index: re-clustered
+    sensed shapes renumber the zones, and a side kept by index would force a detour
+    round another obstacle the wrong way (a route doubling back). A latched zone is the
+    new zone of the same kind (an obstacle's, a fence's, a bridge) holding its centre,
+    the nearest centre if several do; one that has none, or two sides for one new zone,
+    is dropped (Eq. 13 picks again)."""
+    if old is None or not latched or not len(new):
+        return {}
+    out, clash = {}, set()
+    kind_new = np.minimum(np.asarray(new.owner), 0)     # 0: an obstacle's, else FENCE / BRIDGE
+    for zi, side in latched.items():
+        if not (0 <= zi < len(old)):
+            continue
+        c = old.cs.center[zi]
+        inside = new.cs.inside([c], 0.0)[0] & (kind_new == min(old.owner[zi], 0))
+        cand = np.nonzero(inside)[0]
+        if not len(cand):
+            continue
+        zj = int(cand[np.argmin(np.hypot(*(new.cs.center[cand] - c).T))])
+        if zj in out and out[zj] != side:
+            clash.add(zj)
+        out[zj] = side
+    for zj in clash:
+        del out[zj]
+    return out
+
+
 # -- the sensed obstacles in the flight: what the stack asks of them ----------------------------
 @dataclass(frozen=True, slots=True)
 class SensedConfig:

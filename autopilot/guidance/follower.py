@@ -126,9 +126,14 @@ class LegFollower:
         self.cfg = cfg
         self.law = law
 
-    def set_planner(self, planner: DetourPlanner | None) -> None:
+    def set_planner(self, planner: DetourPlanner | None, sides=None) -> None:
         """The zones changed (a new fence, or a live AVD_MARGIN): the route is planned
-        again from where the vehicle is."""
+        again from where the vehicle is. sides: a function of (the old planner's zones,
+        the new one's, the sides latched against the old) -> the sides against the new
+        (the zones renumbered; None: the latched sides kept as they are)."""
+        if sides is not None and planner is not None:
+            self._latched = sides(self.planner.zones if self.planner is not None else None, planner.zones,
+                                  self._latched)
         self.planner = planner
         self.exit = None
         self._cont = None
