@@ -405,7 +405,7 @@ class FlightStack:
         if d is not None:
             margin, gap, fence_margin = self._zones_key
             zones = SafetyZones(self.obstacles + list(shapes), margin, gap, inclusion=self.inclusion,
-                                fence_margin_m=fence_margin)
+                                fence_margin_m=fence_margin, unbridged_from=len(self.obstacles))
             f.set_planner(DetourPlanner(zones, self._planner_cfg()), sides=carry_sides)
             so.replans += 1
             f.events.append(SensedReplan(len(shapes), d))

@@ -465,11 +465,51 @@ FOREST_0 = [
     (31.94440005970344, -8.068910877916736, 0.5835818571147906),
 ]
 
+FOREST_80 = [
+    (91.5695249054298, 18.16599744933778, 0.8229646231006167),
+    (67.59136228608595, -16.914188888104746, 1.4392676826270576),
+    (142.48246596427327, -29.145756508848244, 1.9973310551568157),
+    (66.90803869745989, 25.76840555006349, 1.1470600709483703),
+    (119.42953787322497, -13.005873368259628, 0.8436406337605216),
+    (66.30757140762881, -35.07273276477265, 1.7639364852575408),
+    (136.09214042743272, -10.940447792728804, 1.0073620204374583),
+    (135.16748775093149, 29.589762088535565, 1.525847631403513),
+    (41.72560303463247, -30.58960443637126, 0.8035550704459171),
+    (151.35926164227737, 0.2117602655606916, 2.1167570217429366),
+    (106.4085352847067, 35.98451135291762, 1.9771873432878706),
+    (31.55061183069399, -3.7842201517247958, 1.951267007588482),
+    (113.65168126406274, 13.238606691671244, 1.2492683232984731),
+    (83.53058518879229, 33.87752258757004, 1.5509719142369025),
+    (159.08890727543837, -24.417037532075334, 0.9624742036756018),
+    (66.42383297325068, 1.4208383352619478, 1.8362609463457635),
+    (50.50915156741502, 36.441901468502294, 1.2606263155002768),
+    (167.62962808857333, 29.23162154828114, 0.9141505924705351),
+    (47.87912884813158, 19.11030679844434, 2.263489568031606),
+    (114.7866440942513, -35.49385257448057, 1.5803755067880068),
+    (92.22302309571901, -33.56828226600459, 0.5363006047251149),
+    (83.05463598568119, -9.114621078023688, 0.7320934640261774),
+    (30.782591086304706, 22.058654769939075, 0.6558905665827937),
+    (102.53917247969352, -2.2710782094338953, 2.444604820776596),
+    (153.01093119050145, 19.164338991648904, 1.143197157852919),
+    (167.81347923940643, 8.762356039919723, 1.5324618228393116),
+    (166.03025708856964, -38.43767557397702, 0.6245133615057683),
+    (125.46133884792938, 1.8592163457297133, 0.8399052422238207),
+    (50.55387658480515, -13.469112725156414, 0.8732438249639625),
+    (151.18575908657812, 37.49536461881337, 2.1821257239141643),
+    (137.8762750633532, 12.334216640338916, 1.1190891237082454),
+]
+
 
 def _forest(trees, speed=10.0):
     return parse_scenario({"start": [0, 0], "path": [[0, 0], [200, 0]], "speed": speed, "duration": 120,
                            "obstacles": [{"circle": {"center": [x, y], "radius": r}, "known": False}
                                          for x, y, r in trees]})
+
+
+def _bridged(monkeypatch):
+    """Sensed shapes bridged like fences (as before h-sensed2)."""
+    zones = flight_mod.SafetyZones
+    monkeypatch.setattr(flight_mod, "SafetyZones", lambda *a, unbridged_from=None, **k: zones(*a, **k))
 
 
 def _avoided_then_hit(trees, seed, undo):
@@ -504,7 +544,9 @@ def test_a_course_turned_back_from_the_motion_is_flown_as_a_velocity():
 def test_a_forest_where_a_turned_back_course_hit_a_tree_at_10_mps(monkeypatch):
     # forest-49: a tree seen from 27 m, re-planned around; the route turns back and the
     # course loop swung the vehicle round at 7-8 m/s into the next tree (the demand away
-    # from it, the safety layer let it be)
+    # from it, the safety layer let it be). With the sensed shapes bridged as before (the
+    # corridors open, the route does not turn back here), so that the turn alone is tested
+    _bridged(monkeypatch)
     # undone: the turn flown as a course, as before
     _avoided_then_hit(FOREST_49, 49, lambda: monkeypatch.setattr(flight_mod, "TURN_COS", -2.0))
 
@@ -528,9 +570,34 @@ def test_latched_sides_follow_their_obstacle_when_the_zones_are_renumbered():
 
 @pytest.mark.flight
 def test_a_forest_where_sides_kept_by_zone_index_doubled_back_into_a_tree(monkeypatch):
-    # forest-0, the turned-back course flown as a course (so that the sides alone are
-    # tested): sides latched by zone index forced routes round other trees the wrong way
+    # forest-0, the turned-back course flown as a course and the sensed shapes bridged,
+    # as before (so that the sides alone are tested): sides latched by zone index forced routes round other trees the wrong way
     # (a route doubling back from 10 m/s) and the vehicle hit one
     monkeypatch.setattr(flight_mod, "TURN_COS", -2.0)
+    _bridged(monkeypatch)
     # undone: the sides kept by index, as before
     _avoided_then_hit(FOREST_0, 0, lambda: monkeypatch.setattr(flight_mod, "carry_sides", lambda o, n, sides: sides))
+
+
+def test_no_corridor_beside_a_sensed_shape_is_closed_by_a_bridge():
+    # two trees 13.5 m apart edge to edge: their zones (5 m) leave a 3.5 m corridor,
+    # under AVD_GAP's 4 m. Fences: bridged, as ever; sensed shapes (from index 1 on,
+    # or a fence beside one): left open
+    trees = [Circle((50.0, 7.75), 1.0), Circle((50.0, -7.75), 1.0)]
+    assert len(SafetyZones(trees, 5.0, 4.0).zones) > 2
+    assert len(SafetyZones(trees, 5.0, 4.0, unbridged_from=1).zones) == 2
+    three = trees + [Circle((50.0, 23.25), 1.0)]
+    assert len(SafetyZones(three, 5.0, 4.0, unbridged_from=2).zones) == 4    # only the fences' corridor
+
+
+@pytest.mark.flight
+def test_a_forest_closed_by_bridges_between_sensed_shapes(monkeypatch):
+    # forest-80: the sensed trees' zones, a little larger than the trees', closed every
+    # corridor under AVD_GAP round the vehicle (the field's trees are 14 m apart, the
+    # known planner's threshold exactly): no path, the mission given up in LOITER
+    scn = _forest(FOREST_80)
+    res = run_scenario(scn, seed=80)
+    clear = float(World(scn.obstacles).clearance(res.xs, res.ys).min())
+    assert res.outcome.value == "goal_reached" and clear > 2.0, (res.outcome, clear)
+    _bridged(monkeypatch)                                # undone
+    assert run_scenario(scn, seed=80).outcome.value == "no_path"

@@ -98,12 +98,13 @@ def overlap_components(cs: ConvexSet) -> list[int]:
     return [find(i) for i in range(n)]
 
 
-def gap_bridges(zones, gap: float, owner=None):
+def gap_bridges(zones, gap: float, owner=None, open_=None):
     """Convex 'bridges' closing corridors narrower than `gap` between zones of
     different groups (zones that overlap, directly or through others, are one group):
     the hull of each zone's vertices within `gap` of the other and their closest points
     there. A corridor that narrow cannot be flown at speed; a notch of one group is
-    left open (a waypoint's nearest safe point may lie in it)."""
+    left open (a waypoint's nearest safe point may lie in it). open_: per zone, True
+    where a corridor beside it is never closed (None: none is)."""
     if gap <= 0.0 or len(zones) < 2:
         return []
     cs = ConvexSet(zones)
@@ -114,6 +115,8 @@ def gap_bridges(zones, gap: float, owner=None):
         for j in range(i + 1, len(zones)):
             if comp[i] == comp[j]:
                 continue   # one group already (parts of one obstacle, overlapping zones)
+            if open_ is not None and (open_[i] or open_[j]):
+                continue
             if (bb[i, 0] > bb[j, 2] + gap or bb[j, 0] > bb[i, 2] + gap or
                     bb[i, 1] > bb[j, 3] + gap or bb[j, 1] > bb[i, 3] + gap):
                 continue
@@ -196,7 +199,7 @@ class SafetyZones:
     index of zone z, or FENCE, or BRIDGE."""
 
     def __init__(self, obstacles, margin_m: float, gap_m: float = 0.0, circle_sides: int = CIRCLE_SIDES,
-                 inclusion=(), fence_margin_m: float = 2.0):
+                 inclusion=(), fence_margin_m: float = 2.0, unbridged_from: int | None = None):
         self.obstacles = list(obstacles)
         self.inclusion = list(inclusion)
         self.margin = margin_m
@@ -209,8 +212,12 @@ class SafetyZones:
             for z in fence_outside(shape, fence_margin_m, circle_sides):
                 self.zones.append(z)
                 self.owner.append(FENCE)
-        # bridges across corridors narrower than gap_m
-        for z in gap_bridges(self.zones, gap_m, self.owner):
+        # bridges across corridors narrower than gap_m; none beside the obstacles from
+        # index unbridged_from on (sensed shapes: outlines guessed larger than the
+        # obstacle, by up to a beam's width and the depth assumed behind it, so the
+        # corridor beside them is wider than it measures)
+        open_ = None if unbridged_from is None else [k >= unbridged_from for k in self.owner]
+        for z in gap_bridges(self.zones, gap_m, self.owner, open_):
             self.zones.append(z)
             self.owner.append(BRIDGE)
         self.cs = ConvexSet(self.zones)
