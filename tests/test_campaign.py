@@ -268,6 +268,37 @@ def test_a_campaign_interrupted_then_killed_resumes_with_each_run_once(tmp_path)
     assert q.returncode == 0 and "(0 flown now" in q.stdout
 
 
+@pytest.mark.process      # the CLI and its pool, stopped by a signal to the CLI alone
+@pytest.mark.parametrize("sig, rc, how", [(signal.SIGTERM, 143, "stopped by SIGTERM"),
+                                          (signal.SIGHUP, 129, "stopped by SIGHUP")])
+def test_sigterm_or_sighup_to_the_cli_stops_it_as_ctrl_c_does(tmp_path, sig, rc, how):
+    """`kill PID` or `timeout` signal the CLI only, not its workers: it must still end the
+    pool, keep and compact the rows, and no worker may print a traceback (before, the CLI
+    died at once and each worker printed a BrokenPipeError)."""
+    spec = spec_file(tmp_path, "name: term\nscenarios: [{generator: fields, duration: 40}]\n"
+                               "seeds: {from: 0, count: 9}\n")
+    out = tmp_path / "r.parquet"
+    parts = tmp_path / "r.parquet.parts"
+    env = {**os.environ, "PYTHONPATH": os.getcwd()}
+    p = subprocess.Popen([sys.executable, "-m", "uqh_sitl.cli", "campaign", "run", str(spec), "--out", str(out),
+                          "--workers", "2", "--quiet"], env=env, start_new_session=True,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 240
+        while not list(parts.glob("part-*.parquet")) and time.monotonic() < deadline and p.poll() is None:
+            time.sleep(0.05)
+        p.send_signal(sig)                     # the CLI alone
+        assert p.wait(timeout=60) == rc
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(timeout=30)
+    err = p.stderr.read()
+    assert how in err and "Traceback" not in err and "Error" not in err, err
+    keys = pq.read_table(out).column("key").to_pylist()
+    assert 1 <= len(keys) < 9 and not parts.exists()
+
+
 ENGINE_SPEC = "scenarios: [{generator: fields, duration: 40}]\nseeds: [0, 1, 2]\nlaws: [l1]\nbatch: 2\n"
 
 

@@ -3,6 +3,7 @@ RESULTS.parquet` (docs/campaigns.md)."""
 from __future__ import annotations
 
 import json
+import signal
 import sys
 import time
 from pathlib import Path
@@ -12,6 +13,19 @@ from autopilot.common.cli import EXIT_BAD_INPUT, EXIT_OK
 EXIT_INTERRUPTED = 130
 FLUSH_EVERY_S = 1.0     # rows returned are written within this long (a part file costs 5-20 ms)
 ENGINES = ("local", "ray", "dask")   # engines.ENGINES (not imported here: `uqh-sitl run` loads no pyarrow)
+
+
+class _Signalled(KeyboardInterrupt):
+    """SIGTERM (`kill`, `timeout`) or SIGHUP (a closed terminal) to the CLI: stopped as
+    Ctrl-C stops it (the pool ended, the rows kept), exit 128 + the signal's number."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_signalled(signum, frame):
+    raise _Signalled(signum)
 
 
 def _fail(msg: str) -> int:
@@ -130,14 +144,19 @@ def cmd_campaign_run(args) -> int:
         import importlib.util
         if importlib.util.find_spec({"ray": "ray", "dask": "distributed"}[args.engine]) is None:
             return _fail(f"--engine {args.engine} needs {args.engine}: pip install 'uqh[{args.engine}]'")
+    old = {s: signal.signal(s, _raise_signalled) for s in (signal.SIGTERM, signal.SIGHUP)}
     try:
         r = run_campaign(spec, out, args.engine, args.workers, args.address, args.batch,
                          progress=not args.quiet, retry_errors=args.retry_errors)
-    except KeyboardInterrupt:
-        print(f"uqh-sitl campaign: interrupted; the runs flown are in {out} (re-run to go on)", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as e:
+        how = f"stopped by {signal.Signals(e.signum).name}" if isinstance(e, _Signalled) else "interrupted"
+        print(f"uqh-sitl campaign: {how}; the runs flown are in {out} (re-run to go on)", file=sys.stderr)
+        return 128 + e.signum if isinstance(e, _Signalled) else EXIT_INTERRUPTED
     except EngineError as e:
         return _fail(str(e))
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
     rate = r["flown"] / r["wall_s"] * 3600 if r["wall_s"] > 0 else 0.0
     print(f"{spec.name}: {r['rows']} rows in {out} ({r['flown']} flown now, {r['already']} already there, "
           f"{r['errors']} errors) | {args.engine}, {r['workers']} workers, batch {r['batch']} | "

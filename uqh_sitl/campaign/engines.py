@@ -82,9 +82,13 @@ def one_thread_per_worker() -> None:
 
 
 def _worker_init() -> None:
-    """Ctrl-C reaches the whole process group: the parent stops the pool and keeps the
-    rows; the workers must not die mid-write with a traceback each."""
+    """Ctrl-C and a hang-up reach the whole process group: the parent stops the pool and
+    keeps the rows; the workers must not die mid-write with a traceback each. SIGTERM
+    ends a worker at once (the pool's terminate sends it), whatever handler the forked
+    parent had."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     one_thread_per_worker()
 
 
