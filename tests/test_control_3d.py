@@ -196,3 +196,26 @@ def test_a_steep_next_leg_around_a_wall_is_entered_at_the_detours_pace_not_a_cra
     v = judge_run(res)
     assert v.passed, v.reasons
     assert v.time_ratio_kin < 1.5
+
+
+@pytest.mark.flight
+def test_a_level_leg_into_a_steep_descent_is_flown_at_speed_up_to_the_corner():
+    """wp1 -> wp2 is level at 28 m and 14 m/s, 10 m long; wp2 -> wp3 turns 38 deg and
+    descends 22 m over 7 m (15 s at WPNAV_SPEED_DN): the corner at wp2 is slow, and its
+    arc is sized for that speed. Hard seed 436 had the cruise-sized arc there (~5 m of
+    the level leg on it) and crawled it at 0.35 m/s for 10 s: 1.515 x its time."""
+    from uqh_sitl.evaluation.judge import judge_run
+    from uqh_sitl.missions.generate import judge_bounds
+    from uqh_sitl.runner.run import run_scenario
+    wp2 = (10.0, 40.0)
+    wp3 = (wp2[0] + 7.0 * math.sin(0.66), wp2[1] + 7.0 * math.cos(0.66))
+    scn = _mission([(0, 0), (10, 30), wp2, wp3], [28, 28, 28, 6], [8, 8, 14, 9], (0.0, 0.0))
+    res = run_scenario(scn, seed=4)
+    assert res.outcome == "goal_reached" and not res.collided
+    rows = res.rows
+    # 2-4 m before wp2 on the level leg: still moving (the braking to the corner's
+    # ~0.5 m/s starts ~1 m out), not creeping
+    before = [r for r in rows if 2.0 < wp2[1] - r[2] < 4.0 and abs(r[1] - 10.0) < 1.0 and r[3] > 26.0]
+    assert before and min(math.hypot(r[4], r[5]) for r in before) > 1.5
+    v = judge_run(res, **judge_bounds("hard"))
+    assert v.passed, v.reasons

@@ -256,6 +256,44 @@ def test_path_corner_at_a_waypoint_passes_within_its_cut_and_brakes_for_it():
     assert p.wp_normal == pytest.approx((math.sqrt(0.5), math.sqrt(0.5)))
 
 
+def test_a_waypoint_arc_is_no_wider_than_wp_r_max_and_its_speed_follows_it():
+    """A corner flown slowly (a steep next leg) gets an arc sized for its speed: the
+    straight before it is then flown at the leg's speed up to the braking point."""
+    cfg = CornerConfig(a_turn_mps2=5.5, r_max_m=35.0, zone_cut_m=1.0, wp_cut_m=1.2, accel_mps2=3.0)
+    pts = [(0, 0), (10, 0), (10 + 8 * math.cos(0.66), 8 * math.sin(0.66))]   # a 38 deg turn
+    wide = build_path(pts, [START, END, END], [-1, -2], 1, cfg)
+    tight = build_path(pts, [START, END, END], [-1, -2], 1, cfg, wp_r_max_m=1.5)
+    assert wide.wp_arc.R > 5.0                    # the cut-limited arc: ~4.9 m of leg on it
+    assert tight.wp_arc.R == pytest.approx(1.5)
+    assert tight.wp_arc.length < 1.0
+    assert tight.cap[tight.elems.index(tight.wp_arc)] == pytest.approx(math.sqrt(5.5 * 1.5))
+    # the straight ends where the arc begins: 0.51 m before the corner, not ~4.9 m
+    assert math.dist((tight.wp_arc.x0, tight.wp_arc.y0), (10, 0)) == pytest.approx(1.5 * math.tan(0.33))
+
+
+def test_a_steep_next_leg_gives_the_followers_waypoint_arc_its_slow_speed_radius():
+    """LegFollower with corner_climb_s: the corner speed is the next leg's route over the
+    climb time, and its arc radius v^2 / a_turn (at least R_MIN_ARC_M), so that only the
+    corner is flown slowly (hard-436 crawled 10 s along a 5 m arc at 0.35 m/s)."""
+    from autopilot.common.messages import Measurement
+    from autopilot.guidance.path import R_MIN_ARC_M
+    cfg = FollowerConfig(cruise_mps=14.0)
+    f = LegFollower(cfg, PaperLaw(1.0, math.pi / 3, 1.5, 3.0), CrossTrackEKF(0.05, 0.02, 0.1))
+    nxt = (10 + 7 * math.cos(0.66), 7 * math.sin(0.66))
+    m = Measurement(0.0, 0.0, 0.0, 28.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    f.start(0.0, 0.0, 10.0, 0.0, 2.0, False, next_xy=nxt, corner_climb_s=15.0)
+    f.update(m, 0.0)
+    arc = f.path.wp_arc
+    v_corner = 7.0 / 15.0
+    assert arc.R == pytest.approx(max(v_corner ** 2 / f._corner_cfg().a_turn_mps2, R_MIN_ARC_M))
+    assert f.path.cap[f.path.elems.index(arc)] == pytest.approx(v_corner, rel=1e-6)
+    # without the steep leg the same corner keeps its wide, cut-limited arc
+    g = LegFollower(cfg, PaperLaw(1.0, math.pi / 3, 1.5, 3.0), CrossTrackEKF(0.05, 0.02, 0.1))
+    g.start(0.0, 0.0, 10.0, 0.0, 2.0, False, next_xy=nxt)
+    g.update(m, 0.0)
+    assert g.path.wp_arc.R > 5.0
+
+
 def test_path_reversal_and_sharp_corners_in_a_zone_stop_there():
     cfg = CornerConfig()
     p = build_path([(0, 0), (50, 0), (0, 0)], [START, END, END], [-1, -2], 1, cfg)

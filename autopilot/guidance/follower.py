@@ -31,7 +31,7 @@ from ..common.geometry import Arc, Leg
 from ..common.messages import AVOID, DONE, NO_PATH, PATH
 from ..estimation.ekf import CrossTrackEKF
 from .laws import GuidanceLaw, predict_xtrack
-from .path import STOP_FLOOR_MPS, STOP_SPEED_MPS, CornerConfig, Path, build_path
+from .path import R_MIN_ARC_M, STOP_FLOOR_MPS, STOP_SPEED_MPS, CornerConfig, Path, build_path
 
 U_3D_MIN_MPS = 0.3         # the slowest a 3-D leg slows to for its height (a stop short never arrives)
 
@@ -286,14 +286,18 @@ class LegFollower:
                 tags += etags
         zs = pl.zones if pl is not None else None
         ccfg = self._corner_cfg()
-        self.path = build_path(pts, kinds, tags, wp_index, ccfg, zs, head=head)
+        corner = math.inf
+        wp_r = math.inf
+        if self.exit is not None and self.corner_climb_s > 0.0:
+            # the next leg's planned route, not the straight line: a detour gives
+            # its height change the room of the whole way round
+            L = sum(math.dist(a, b) for a, b in zip(self.exit[1].points, self.exit[1].points[1:]))
+            corner = max(L / self.corner_climb_s, U_3D_MIN_MPS)
+            # an arc sized for that speed: the approach is flown at the leg's speed up to
+            # it, not crawled along a wide arc made for cruise (hard-436: 10 s at 0.35 m/s)
+            wp_r = max(corner * corner / ccfg.a_turn_mps2, R_MIN_ARC_M)   # (smaller: a stop)
+        self.path = build_path(pts, kinds, tags, wp_index, ccfg, zs, head=head, wp_r_max_m=wp_r)
         if self.exit is not None and (self.next_speed != math.inf or self.corner_climb_s > 0.0):
-            corner = math.inf
-            if self.corner_climb_s > 0.0:
-                # the next leg's planned route, not the straight line: a detour gives
-                # its height change the room of the whole way round
-                L = sum(math.dist(a, b) for a, b in zip(self.exit[1].points, self.exit[1].points[1:]))
-                corner = max(L / self.corner_climb_s, U_3D_MIN_MPS)
             _cap_from_waypoint(self.path, self.next_speed, corner, ccfg)
         self.k = 0
         self._set_track_piece(m)

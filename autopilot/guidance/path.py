@@ -191,13 +191,15 @@ def _intersect(p, u, q, w):
     return (p[0] + a * u[0], p[1] + a * u[1]), a, b
 
 
-def build_path(pts, kinds, tags, wp_index: int, cfg: CornerConfig, zones=None, ignore=(), head=()) -> Path:
+def build_path(pts, kinds, tags, wp_index: int, cfg: CornerConfig, zones=None, ignore=(), head=(),
+               wp_r_max_m: float = math.inf) -> Path:
     """Elements for the polyline pts (kinds per point, tags per segment: the detour it
     belongs to, -1 none); pts[wp_index] is the waypoint whose pass is judged, the path
     beyond it (the next leg's route) ends in a stop. zones: SafetyZones the arcs are
     checked against (zones in `ignore` are not). head: (element, cap, tag, stop) flown
     before the polyline (the arc or the stop carried over from the last leg, ending at
-    pts[0])."""
+    pts[0]). wp_r_max_m: the largest radius of the waypoint's arc (a corner flown slowly
+    needs no wide one)."""
     # drop repeated points
     P, K, T = [tuple(map(float, pts[0]))], [kinds[0]], []
     wpi = 0 if wp_index == 0 else None
@@ -247,7 +249,7 @@ def build_path(pts, kinds, tags, wp_index: int, cfg: CornerConfig, zones=None, i
             R = max(R, _outline_radius(corners, k))
         if c.kind == WAYPOINT:
             sec = 1.0 / math.cos(c.D / 2.0)
-            R = min(R, cfg.wp_cut_m / (sec - 1.0))
+            R = min(R, cfg.wp_cut_m / (sec - 1.0), wp_r_max_m)
         c.R = R
         c.t = R * math.tan(c.D / 2.0)
     pts_c = [P[0]] + [c.X for c in corners] + [P[-1]]
