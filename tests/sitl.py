@@ -63,6 +63,8 @@ class Sitl:
                 self.ap.kill()
 
     def __exit__(self, *exc):
+        died = {n: p.returncode for n, p in (("autopilot", self.ap), ("simulator", self.sim))
+                if p and p.poll() is not None}
         for p in (self.ap, self.sim):
             if p and p.poll() is None:
                 p.terminate()
@@ -73,6 +75,18 @@ class Sitl:
                 except subprocess.TimeoutExpired:
                     p.kill()
                     p.wait(5)
+        if exc[0] is not None:
+            # what the processes said, for a failure that looks like a silent link
+            # (pytest shows this output with the failure)
+            print(f"Sitl: ports sim {self.sim_port}, gcs {self.gcs_ports}; exited before the end: {died}")
+            for n, p in (("autopilot", self.ap), ("simulator", self.sim)):
+                if p and p.stderr is not None:
+                    try:
+                        tail = p.stderr.read()[-2000:]
+                    except (OSError, ValueError):
+                        tail = ""
+                    if tail:
+                        print(f"--- {n} stderr (last 2000 chars) ---\n{tail}")
 
 
 def free_instances(count: int, first: int) -> int:
