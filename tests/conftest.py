@@ -3,8 +3,8 @@
 (starts uqh-autopilot / uqh-sitl / clients on loopback). A module or test marks itself
 `flight` or `process`; everything else is `fast`.
 
-    python -m pytest -q -m fast        # the fast tier
-    python -m pytest -q                # everything (what CI runs)
+    python -m pytest -q -m fast -n 2   # the fast tier on both cores (pytest-xdist)
+    python -m pytest -q                # everything (what CI runs, on one core)
 """
 import os
 
