@@ -318,6 +318,23 @@ def test_ray_and_dask_give_the_local_pool_rows(tmp_path, engine, local_rows):
     assert [comparable(x) for x in pq.read_table(tmp_path / "e.parquet").to_pylist()] == local_rows
 
 
+@pytest.mark.process
+def test_the_local_dask_workers_run_without_the_profiler_and_with_rare_monitors():
+    """Dask's defaults (a 10 ms profiler, a 20 ms tick, a 100 ms memory monitor) took
+    6.5 % more CPU per flight in a worker than in the local pool (bench/campaign_engines.py,
+    docs/campaigns.md): the cluster uqh starts must hand its workers the quiet settings."""
+    pytest.importorskip("dask")
+    import dask
+    from dask.distributed import Client
+
+    from uqh_sitl.campaign.engines import DASK_QUIET_WORKER, local_dask_cluster
+    keys = list(DASK_QUIET_WORKER)
+    with local_dask_cluster(1) as cluster, Client(cluster) as client:
+        got = list(client.run(lambda: [dask.config.get(k) for k in keys]).values())
+    assert got == [[DASK_QUIET_WORKER[k] for k in keys]]
+    assert [dask.config.get(k) for k in keys] != got[0]     # the driver's own config untouched
+
+
 def test_an_error_row_is_replaced_by_a_later_row_of_its_key_and_counts_as_missing_on_request(tmp_path):
     st = Store(tmp_path / "r.parquet")
     st.append([_row("a", outcome="error", error="FileNotFoundError: vehicle.yaml"), _row("b")])

@@ -136,21 +136,38 @@ def run_ray(batch_list, workers: int, address: str | None):
         ray.shutdown()
 
 
+# A LocalCluster worker's own background work, made rare: the statistical profiler samples
+# every thread every 10 ms (it made each pure-Python flight ~30 % slower here), the event
+# loop's tick runs every 20 ms, the memory monitor every 100 ms and the system monitor every
+# 500 ms, each taking the GIL from the flight (docs/campaigns.md).
+DASK_QUIET_WORKER = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+}
+
+
+def local_dask_cluster(workers: int):
+    """A LocalCluster of `workers` one-thread worker processes, quiet (DASK_QUIET_WORKER:
+    the nanny hands the configuration to its worker)."""
+    import dask
+    from dask.distributed import LocalCluster
+    with dask.config.set(DASK_QUIET_WORKER):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None)
+
+
 def run_dask(batch_list, workers: int, address: str | None):
     try:
-        from dask.distributed import Client, LocalCluster, as_completed
+        from dask.distributed import Client, as_completed
     except ImportError:
         raise EngineError("--engine dask needs Dask: pip install 'uqh[dask]'") from None
-    import dask
     cluster = None
     if address:
         client = Client(address)
     else:
-        # the worker's statistical profiler samples every thread every 10 ms: on a
-        # pure-Python flight that made each run ~30 % slower here (docs/campaigns.md)
-        with dask.config.set({"distributed.worker.profile.enabled": False}):
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
+        cluster = local_dask_cluster(workers)
         client = Client(cluster)
     try:
         n = sum(client.ncores().values()) or workers
