@@ -315,6 +315,9 @@ def test_garbage_and_random_messages_do_not_stop_the_vehicle(tmp_path):
     with Sitl(tmp_path, speed="2") as s:
         c = connect(s.gcs_ports[0])
         arm_and_take_off(c, 8)
+        # at 8 m first: take-off returns at 90 %, and on a loaded machine the climb's last
+        # metre could still be under way after the junk (7.46 m seen in a full run)
+        assert recv(c, "GLOBAL_POSITION_INT", 20, lambda m: abs(m.relative_alt - 8000) < 200) is not None
         sock = c.port
         addr = next(iter(c.clients))        # the autopilot's address
         for _ in range(300):
