@@ -122,6 +122,69 @@ for _name in NAV_COMMANDS:
     setattr(NavCommands, _name, _nav_command(_name))
 
 
+# -- the parameter table (ArduCopter's units) -> the stages' typed configurations, in SI --------
+def planner_config(p: Params) -> PlannerConfig:
+    """The detour planner's block (AVD_*; WPNAV_SPEED cm/s, ANGLE_MAX centidegrees)."""
+    return PlannerConfig(p["AVD_HORIZON"], p["AVD_REJOIN"], p["AVD_CUT"], p["WPNAV_SPEED"] / 100.0,
+                         p["ANGLE_MAX"] / 100.0)
+
+
+def pilot_config(p: Params) -> PilotConfig:
+    """The pilot modes' block of the table (ArduCopter's units) in SI."""
+    angle_max = math.radians(p["ANGLE_MAX"] / 100.0)
+    loit = math.radians(p["LOIT_ANG_MAX"]) if p["LOIT_ANG_MAX"] > 0 else angle_max * 2.0 / 3.0
+    return PilotConfig(
+        angle_max_rad=angle_max, yaw_rate_radps=math.radians(p["PILOT_Y_RATE"]), thr_dz=p["THR_DZ"] / 1000.0,
+        speed_up_mps=p["PILOT_SPEED_UP"] / 100.0, speed_dn_mps=p["PILOT_SPEED_DN"] / 100.0,
+        accel_z_mps2=p["PILOT_ACCEL_Z"] / 100.0, loit_speed_mps=p["LOIT_SPEED"] / 100.0,
+        loit_angle_rad=min(loit, angle_max), brk_accel_mps2=p["LOIT_BRK_ACCEL"] / 100.0,
+        brk_jerk_mps3=p["LOIT_BRK_JERK"] / 100.0, brk_delay_s=p["LOIT_BRK_DELAY"],
+        brake_gain=0.5 * p["VEL_KP"], pos_kp=p["POS_KP"],
+        phld_rate_radps=math.radians(p["PHLD_BRAKE_RATE"]),
+        phld_angle_rad=math.radians(p["PHLD_BRAKE_ANGLE"] / 100.0))
+
+
+def radio_config(p: Params) -> RadioConfig:
+    """RCn_*, RCMAP_*, RC_OVERRIDE_TIME and the mode switch (FLTMODE_CH, FLTMODE1..6
+    as the core's modes; a number uqh has no mode for switches nothing)."""
+
+    def per_channel(suffix, default):
+        return tuple(p.get(f"RC{i}_{suffix}", default) for i in range(1, N_CHANNELS + 1))
+    return RadioConfig(
+        mins=per_channel("MIN", 1100), maxs=per_channel("MAX", 1900), trims=per_channel("TRIM", 1500),
+        dzs=per_channel("DZ", 0), reversed=tuple(bool(v) for v in per_channel("REVERSED", 0)),
+        rcmap=(p["RCMAP_ROLL"], p["RCMAP_PITCH"], p["RCMAP_THROTTLE"], p["RCMAP_YAW"]),
+        override_time_s=p["RC_OVERRIDE_TIME"], fltmode_ch=p["FLTMODE_CH"],
+        fltmodes=tuple(MODE_OF.get(p[f"FLTMODE{i}"]) for i in range(1, 7)))
+
+
+def nav_configs(p: Params, nav_cfg: NavConfig, angle_max_deg: float) -> tuple:
+    """The navigation block of the table (failsafes, fences, RTL, rally; ArduCopter
+    units) -> the navigator's configurations, in SI: (NavConfig, FailsafeConfig,
+    FenceConfig), nav_cfg with the RTL, rally and arming fields replaced."""
+    # the stopping distance of the fence check: braking at the tilt limit (most of it)
+    brake = 0.85 * 9.81 * math.tan(math.radians(angle_max_deg))
+    return (dataclasses.replace(
+        nav_cfg, rtl_alt_final_m=p["RTL_ALT_FINAL"] / 100.0, rtl_climb_min_m=p["RTL_CLIMB_MIN"] / 100.0,
+        rtl_speed_mps=p["RTL_SPEED"] / 100.0, rtl_loiter_s=p["RTL_LOIT_TIME"] / 1000.0,
+        rtl_cone_slope=p["RTL_CONE_SLOPE"], disarm_delay_s=float(p["DISARM_DELAY"]),
+        guided_timeout_s=p["GUID_TIMEOUT"], rally_limit_m=p["RALLY_LIMIT_KM"] * 1000.0,
+        rally_incl_home=bool(p["RALLY_INCL_HOME"]), circle_rate_dps=p["CIRCLE_RATE"],
+        circle_radius_m=p["CIRCLE_RADIUS"] / 100.0, arming_checks=int(p["ARMING_CHECK"])),
+        FailsafeConfig(
+            gcs_enable=p["FS_GCS_ENABLE"], gcs_timeout_s=p["FS_GCS_TIMEOUT"], options=p["FS_OPTIONS"],
+            batt_capacity_mah=float(p["BATT_CAPACITY"]), batt_low_volt=p["BATT_LOW_VOLT"],
+            batt_low_mah=float(p["BATT_LOW_MAH"]), batt_crt_volt=p["BATT_CRT_VOLT"],
+            batt_crt_mah=float(p["BATT_CRT_MAH"]), batt_low_timer_s=float(p["BATT_LOW_TIMER"]),
+            batt_low_act=p["BATT_FS_LOW_ACT"], batt_crt_act=p["BATT_FS_CRT_ACT"],
+            ekf_action=p["FS_EKF_ACTION"], ekf_thresh=p["FS_EKF_THRESH"],
+            crash_check=bool(p["FS_CRASH_CHECK"]), thr_enable=p["FS_THR_ENABLE"]),
+        FenceConfig(
+            enable=bool(p["FENCE_ENABLE"]), types=p["FENCE_TYPE"], action=p["FENCE_ACTION"],
+            alt_max_m=p["FENCE_ALT_MAX"], radius_m=p["FENCE_RADIUS"], margin_m=p["FENCE_MARGIN"],
+            brake_accel_mps2=brake))
+
+
 class FlightStack:
     def __init__(self, params: Params | None = None, obstacles=(), mission=()):
         self.p = params or Params()
@@ -199,7 +262,7 @@ class FlightStack:
         margin, gap, fence_margin = self._zones_key
         zones = SafetyZones(self.obstacles, margin, gap, inclusion=self.inclusion, fence_margin_m=fence_margin) \
             if self.obstacles or self.inclusion else None
-        self.follower.set_planner(DetourPlanner(zones, self._planner_cfg()) if zones else None)
+        self.follower.set_planner(DetourPlanner(zones, planner_config(self.p)) if zones else None)
 
     def _zones_params(self):
         """What the safety zones are built from (m): AVD_MARGIN, AVD_GAP, FENCE_MARGIN."""
@@ -241,12 +304,6 @@ class FlightStack:
         self.sensed.add_scan(scan)
         self._sensing = True
 
-    def _planner_cfg(self) -> PlannerConfig:
-        p = self.p
-        # WPNAV_SPEED cm/s, ANGLE_MAX centidegrees (ArduCopter's units)
-        return PlannerConfig(p["AVD_HORIZON"], p["AVD_REJOIN"], p["AVD_CUT"], p["WPNAV_SPEED"] / 100.0,
-                             p["ANGLE_MAX"] / 100.0)
-
     def _push_params(self) -> None:
         """The parameter table -> each stage's typed configuration."""
         p = self.p
@@ -261,14 +318,14 @@ class FlightStack:
             cruise_mps=p["WPNAV_SPEED"] / 100.0, wp_cut=p["GD_WP_CUT"], zone_cut_m=p["AVD_CUT"],
             accel_ff=p["VEL_ACC_FF"], ff_lag_s=p["VEL_FF_LAG"]), law)
         if self.follower.planner is not None:
-            self.follower.planner.configure(self._planner_cfg())
-        pilot = self._pilot_cfg()
+            self.follower.planner.configure(planner_config(self.p))
+        pilot = pilot_config(p)
         self.guidance.configure(GuidanceConfig(
             rate_hz=p["GD_RATE_HZ"], climb_mps=p["TKOFF_SPEED"], land_mps=p["LAND_SPEED"] / 100.0,
             up_mps=p["WPNAV_SPEED_UP"] / 100.0, dn_mps=p["WPNAV_SPEED_DN"] / 100.0,
             accel_z_mps2=p["WPNAV_ACCEL_Z"] / 100.0,
             pos_kp=p["POS_KP"], accel_mps2=p["WPNAV_ACCEL"] / 100.0, pilot=pilot))
-        self.radio.configure(self._radio_cfg())
+        self.radio.configure(radio_config(p))
         self.nav.configure(NavConfig(cruise_mps=p["WPNAV_SPEED"] / 100.0, takeoff_alt_m=p["TKOFF_ALT"],
                                      rtl_alt_m=p["RTL_ALT"] / 100.0), pilot=pilot)
 
@@ -298,60 +355,9 @@ class FlightStack:
             self.set_fence(self.obstacles)   # zones follow a live AVD_MARGIN / AVD_GAP / FENCE_MARGIN
         self._push_nav_params()              # last: it reads the other stages' configurations
 
-    def _pilot_cfg(self) -> PilotConfig:
-        """The pilot modes' block of the table (ArduCopter's units) in SI."""
-        p = self.p
-        angle_max = math.radians(p["ANGLE_MAX"] / 100.0)
-        loit = math.radians(p["LOIT_ANG_MAX"]) if p["LOIT_ANG_MAX"] > 0 else angle_max * 2.0 / 3.0
-        return PilotConfig(
-            angle_max_rad=angle_max, yaw_rate_radps=math.radians(p["PILOT_Y_RATE"]), thr_dz=p["THR_DZ"] / 1000.0,
-            speed_up_mps=p["PILOT_SPEED_UP"] / 100.0, speed_dn_mps=p["PILOT_SPEED_DN"] / 100.0,
-            accel_z_mps2=p["PILOT_ACCEL_Z"] / 100.0, loit_speed_mps=p["LOIT_SPEED"] / 100.0,
-            loit_angle_rad=min(loit, angle_max), brk_accel_mps2=p["LOIT_BRK_ACCEL"] / 100.0,
-            brk_jerk_mps3=p["LOIT_BRK_JERK"] / 100.0, brk_delay_s=p["LOIT_BRK_DELAY"],
-            brake_gain=0.5 * p["VEL_KP"], pos_kp=p["POS_KP"],
-            phld_rate_radps=math.radians(p["PHLD_BRAKE_RATE"]),
-            phld_angle_rad=math.radians(p["PHLD_BRAKE_ANGLE"] / 100.0))
-
-    def _radio_cfg(self) -> RadioConfig:
-        """RCn_*, RCMAP_*, RC_OVERRIDE_TIME and the mode switch (FLTMODE_CH, FLTMODE1..6
-        as the core's modes; a number uqh has no mode for switches nothing)."""
-        p = self.p
-
-        def per_channel(suffix, default):
-            return tuple(p.get(f"RC{i}_{suffix}", default) for i in range(1, N_CHANNELS + 1))
-        return RadioConfig(
-            mins=per_channel("MIN", 1100), maxs=per_channel("MAX", 1900), trims=per_channel("TRIM", 1500),
-            dzs=per_channel("DZ", 0), reversed=tuple(bool(v) for v in per_channel("REVERSED", 0)),
-            rcmap=(p["RCMAP_ROLL"], p["RCMAP_PITCH"], p["RCMAP_THROTTLE"], p["RCMAP_YAW"]),
-            override_time_s=p["RC_OVERRIDE_TIME"], fltmode_ch=p["FLTMODE_CH"],
-            fltmodes=tuple(MODE_OF.get(p[f"FLTMODE{i}"]) for i in range(1, 7)))
-
     def _push_nav_params(self) -> None:
-        """The navigation block of the table (failsafes, fences, RTL, rally; ArduCopter
-        units) -> the navigator's configurations, in SI."""
-        p = self.p
-        # the stopping distance of the fence check: braking at the tilt limit (most of it)
-        brake = 0.85 * 9.81 * math.tan(math.radians(self.control.cfg.angle_max_deg))
-        self.nav.configure(dataclasses.replace(
-            self.nav.cfg, rtl_alt_final_m=p["RTL_ALT_FINAL"] / 100.0, rtl_climb_min_m=p["RTL_CLIMB_MIN"] / 100.0,
-            rtl_speed_mps=p["RTL_SPEED"] / 100.0, rtl_loiter_s=p["RTL_LOIT_TIME"] / 1000.0,
-            rtl_cone_slope=p["RTL_CONE_SLOPE"], disarm_delay_s=float(p["DISARM_DELAY"]),
-            guided_timeout_s=p["GUID_TIMEOUT"], rally_limit_m=p["RALLY_LIMIT_KM"] * 1000.0,
-            rally_incl_home=bool(p["RALLY_INCL_HOME"]), circle_rate_dps=p["CIRCLE_RATE"],
-            circle_radius_m=p["CIRCLE_RADIUS"] / 100.0, arming_checks=int(p["ARMING_CHECK"])),
-            FailsafeConfig(
-                gcs_enable=p["FS_GCS_ENABLE"], gcs_timeout_s=p["FS_GCS_TIMEOUT"], options=p["FS_OPTIONS"],
-                batt_capacity_mah=float(p["BATT_CAPACITY"]), batt_low_volt=p["BATT_LOW_VOLT"],
-                batt_low_mah=float(p["BATT_LOW_MAH"]), batt_crt_volt=p["BATT_CRT_VOLT"],
-                batt_crt_mah=float(p["BATT_CRT_MAH"]), batt_low_timer_s=float(p["BATT_LOW_TIMER"]),
-                batt_low_act=p["BATT_FS_LOW_ACT"], batt_crt_act=p["BATT_FS_CRT_ACT"],
-                ekf_action=p["FS_EKF_ACTION"], ekf_thresh=p["FS_EKF_THRESH"],
-                crash_check=bool(p["FS_CRASH_CHECK"]), thr_enable=p["FS_THR_ENABLE"]),
-            FenceConfig(
-                enable=bool(p["FENCE_ENABLE"]), types=p["FENCE_TYPE"], action=p["FENCE_ACTION"],
-                alt_max_m=p["FENCE_ALT_MAX"], radius_m=p["FENCE_RADIUS"], margin_m=p["FENCE_MARGIN"],
-                brake_accel_mps2=brake))
+        """The navigation block of the table -> the navigator's configurations."""
+        self.nav.configure(*nav_configs(self.p, self.nav.cfg, self.control.cfg.angle_max_deg))
 
     # -- the step --------------------------------------------------------------------------
     def step(self, m) -> tuple:
@@ -405,7 +411,7 @@ class FlightStack:
             margin, gap, fence_margin = self._zones_key
             zones = SafetyZones(self.obstacles + list(shapes), margin, gap, inclusion=self.inclusion,
                                 fence_margin_m=fence_margin, unbridged_from=len(self.obstacles))
-            f.set_planner(DetourPlanner(zones, self._planner_cfg()), sides=carry_sides)
+            f.set_planner(DetourPlanner(zones, planner_config(self.p)), sides=carry_sides)
             so.replans += 1
             f.events.append(SensedReplan(len(shapes), d))
 
