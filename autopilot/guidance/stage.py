@@ -47,6 +47,33 @@ class GuidanceConfig:
     pilot: PilotConfig = PilotConfig()   # the pilot modes (guidance/pilot.py)
 
 
+# -- the time a 3-D leg's height change takes (docs/paper.md §9) ----------------------------
+def steep_entry_climb_s(cfg: GuidanceConfig, target) -> float:
+    """The time a steep next leg's climb or descent needs from rest at WPNAV_ACCEL_Z
+    (s; NaN: level enough to need no limit). The follower enters that leg no faster
+    than the leg's planned route (its detours included) over this time: the height
+    then arrives with the vehicle, as Guidance._leg_height flies it."""
+    z1, z2, nxy = target.z_m, target.next_z_m, target.next_xy
+    if nxy is None or math.isnan(z1) or math.isnan(z2):
+        return math.nan
+    adz = abs(z2 - z1)
+    if adz < 0.5:
+        return math.nan
+    return climb_time_s(cfg, adz, z2 > z1, 0.0)
+
+
+def climb_time_s(cfg: GuidanceConfig, adz: float, up: bool, vz_along: float) -> float:
+    """Time the height setpoint takes over adz metres (s): at the rate limit, with the
+    acceleration to it from vz_along and the stop at WPNAV_ACCEL_Z."""
+    az = cfg.accel_z_mps2
+    v = cfg.up_mps if up else cfg.dn_mps
+    v_peak = math.sqrt(az * adz + 0.5 * vz_along * vz_along)     # a triangle profile's peak
+    if v_peak < v:
+        v = v_peak
+    vz0 = vz_along if vz_along < v else v
+    return adz / v + (v - vz0) * (v - vz0) / (2.0 * az * v) + v / (2.0 * az)
+
+
 class Guidance:
     def __init__(self, cfg: GuidanceConfig, follower: LegFollower):
         self.cfg = cfg
@@ -125,6 +152,8 @@ class Guidance:
         return self.yaw_d
 
     def _step_inner(self, target, m, dt: float, speed_mps: float) -> None:
+        """The motors run: the setpoint of the target's kind (a leg, a take-off, a hold,
+        a landing, a velocity, the pilot's)."""
         sp = self.sp
         st = self.status
         sp.motors = MOTORS_RUN
@@ -133,63 +162,9 @@ class Guidance:
         cfg = self.cfg
         vz_d = 0.0
         if isinstance(target, FlyLeg):
-            f = self.follower
-            fm = f.mode                 # (f.active without the property call: 250 Hz)
-            if (fm == PATH or fm == AVOID) and m.t >= self._next_guid:
-                self._next_guid = m.t + 1.0 / cfg.rate_hz - 1e-9
-                self.psi_d = f.update(m, m.t)
-                sp.yaw_rad = self.psi_d
-                st.n_updates = f.n_updates
-                st.eps_hat_m = f.eps_hat_path
-                st.eps_hat_raw_m = f.eps_hat_raw_path
-                st.follow = f.mode
-                if f.mode == DONE:
-                    self.hold = (f.end_point[0], f.end_point[1], self.leg_z if not math.isnan(self.leg_z) else self.z_d)
-                    # the leg is done at its waypoint's altitude (ArduCopter's 3-D
-                    # destination); a leg that would go on more than LEG_ALT_PASS_M off
-                    # it stops at the end instead and waits for the height
-                    if self._at_leg_altitude(m, LEG_ALT_DONE_M if target.stop_at_end else LEG_ALT_PASS_M):
-                        st.done = target
-                        st.end_xy = f.end_point
-                    else:
-                        self._alt_wait = True
-                elif f.mode == NO_PATH:
-                    st.no_path = True
-                    self.hold = (m.x, m.y, self.z_d if self.z_d > 0.5 else m.z)
-            fm = f.mode                 # (update may have changed it)
-            if fm == PATH or fm == AVOID or (fm == DONE and not target.stop_at_end and not self._alt_wait):
-                # cruise (on past a leg's end that does not stop, until the next leg)
-                sp.horizontal = COURSE
-                sp.course_rad = self.psi_d
-                U = math.hypot(m.vx, m.vy)
-                v_lim = f.speed_limit(m.x, m.y, U)
-                sp.speed_mps = min(speed_mps, v_lim)
-                # the ramp's slope while it is what limits (docs/paper.md §8)
-                sp.accel_fwd_mps2 = f.accel_ff if v_lim <= speed_mps else 0.0
-                z = self.leg_z
-                if z == self.z_d and self.vz_d == 0.0:
-                    vz_d = 0.0                  # a level leg at its height: nothing to fly (250 Hz)
-                elif not math.isnan(z):
-                    # a leg that stops is done within its acceptance radius: the height
-                    # arrives there
-                    d_rem = f.remaining_m(m.x, m.y) - (f.radius if target.stop_at_end else 0.0)
-                    vz_d, u_lim = self._leg_height(z, d_rem if d_rem > 0.0 else 0.0, U, sp.speed_mps, dt)
-                    if u_lim < sp.speed_mps:
-                        sp.speed_mps = u_lim
-                        sp.accel_fwd_mps2 = 0.0
-                else:
-                    self.vz_d = 0.0
-                sp.z_m = self.z_d
-                sp.vz_mps = vz_d
-                st.z_target_m = self.z_d
-                st.speed_target_mps = sp.speed_mps
-                return
-            # stopped at the leg's end: its altitude, approached as a hold approaches one;
-            # the leg is done once it is there (ArduCopter's 3-D destination)
-            vz_d = self._ramp_z(self.hold[2], dt)
-            if st.done is None and f.mode == DONE and self._at_leg_altitude(m, LEG_ALT_DONE_M):
-                st.done = target
-                st.end_xy = f.end_point
+            vz_d = self._fly_leg(target, m, dt, speed_mps)
+            if vz_d is None:
+                return                  # cruising: the course and speed are set
         elif isinstance(target, TakeOff):
             rate = cfg.climb_mps
             top = target.z_m
@@ -210,11 +185,84 @@ class Guidance:
         elif isinstance(target, (PilotAngle, PilotVelocity)):
             self._pilot(target, m, dt)
             return
-        self._position_hold(m, speed_mps)
+        position_hold(sp, cfg, self.hold, m, speed_mps)
         sp.z_m = self.z_d
         sp.vz_mps = vz_d
         st.z_target_m = self.z_d
         st.speed_target_mps = 0.0
+
+    def _fly_leg(self, target, m, dt: float, speed_mps: float):
+        """A mission leg: the follower at GD_RATE_HZ, then the cruise along its course;
+        -> None while cruising, else (stopped at the leg's end) the height rate asked."""
+        sp = self.sp
+        st = self.status
+        f = self.follower
+        fm = f.mode                 # (f.active without the property call: 250 Hz)
+        if (fm == PATH or fm == AVOID) and m.t >= self._next_guid:
+            self._next_guid = m.t + 1.0 / self.cfg.rate_hz - 1e-9
+            self._follow(target, m)
+        fm = f.mode                 # (update may have changed it)
+        if fm == PATH or fm == AVOID or (fm == DONE and not target.stop_at_end and not self._alt_wait):
+            # cruise (on past a leg's end that does not stop, until the next leg)
+            sp.horizontal = COURSE
+            sp.course_rad = self.psi_d
+            U = math.hypot(m.vx, m.vy)
+            v_lim = f.speed_limit(m.x, m.y, U)
+            sp.speed_mps = min(speed_mps, v_lim)
+            # the ramp's slope while it is what limits (docs/paper.md §8)
+            sp.accel_fwd_mps2 = f.accel_ff if v_lim <= speed_mps else 0.0
+            z = self.leg_z
+            if z == self.z_d and self.vz_d == 0.0:
+                vz_d = 0.0                  # a level leg at its height: nothing to fly (250 Hz)
+            elif not math.isnan(z):
+                # a leg that stops is done within its acceptance radius: the height
+                # arrives there
+                d_rem = f.remaining_m(m.x, m.y) - (f.radius if target.stop_at_end else 0.0)
+                vz_d, u_lim = self._leg_height(z, d_rem if d_rem > 0.0 else 0.0, U, sp.speed_mps, dt)
+                if u_lim < sp.speed_mps:
+                    sp.speed_mps = u_lim
+                    sp.accel_fwd_mps2 = 0.0
+            else:
+                vz_d = 0.0
+                self.vz_d = 0.0
+            sp.z_m = self.z_d
+            sp.vz_mps = vz_d
+            st.z_target_m = self.z_d
+            st.speed_target_mps = sp.speed_mps
+            return None
+        # stopped at the leg's end: its altitude, approached as a hold approaches one;
+        # the leg is done once it is there (ArduCopter's 3-D destination)
+        vz_d = self._ramp_z(self.hold[2], dt)
+        if st.done is None and f.mode == DONE and self._at_leg_altitude(m, LEG_ALT_DONE_M):
+            st.done = target
+            st.end_xy = f.end_point
+        return vz_d
+
+    def _follow(self, target, m) -> None:
+        """The follower's step (GD_RATE_HZ): the course, its estimates in the status, and
+        the leg's end: done at its altitude, or a hold there waiting for it."""
+        sp = self.sp
+        st = self.status
+        f = self.follower
+        self.psi_d = f.update(m, m.t)
+        sp.yaw_rad = self.psi_d
+        st.n_updates = f.n_updates
+        st.eps_hat_m = f.eps_hat_path
+        st.eps_hat_raw_m = f.eps_hat_raw_path
+        st.follow = f.mode
+        if f.mode == DONE:
+            self.hold = (f.end_point[0], f.end_point[1], self.leg_z if not math.isnan(self.leg_z) else self.z_d)
+            # the leg is done at its waypoint's altitude (ArduCopter's 3-D
+            # destination); a leg that would go on more than LEG_ALT_PASS_M off
+            # it stops at the end instead and waits for the height
+            if self._at_leg_altitude(m, LEG_ALT_DONE_M if target.stop_at_end else LEG_ALT_PASS_M):
+                st.done = target
+                st.end_xy = f.end_point
+            else:
+                self._alt_wait = True
+        elif f.mode == NO_PATH:
+            st.no_path = True
+            self.hold = (m.x, m.y, self.z_d if self.z_d > 0.5 else m.z)
 
     def _leg_height(self, z1: float, d_rem: float, U: float, u_cmd: float, dt: float):
         """The 3-D leg (docs/paper.md §9): the height setpoint flies to the waypoint's
@@ -245,7 +293,7 @@ class Guidance:
         far = v_lo > 0.0 and d_rem > 1.001 * u_cmd * (adz / v_lo + v_rate / az)
         if adz >= 0.05 and d_rem != math.inf and not far:
             vz_along = self.vz_d if up else -self.vz_d
-            u_lim = d_rem / self._climb_time_s(adz, up, vz_along if vz_along > 0.0 else 0.0)
+            u_lim = d_rem / climb_time_s(cfg, adz, up, vz_along if vz_along > 0.0 else 0.0)
             if u_lim < U_3D_MIN_MPS:
                 u_lim = U_3D_MIN_MPS          # walking pace: a stop short would never arrive
         if u_lim < u_cmd or not d_rem > 0.5:
@@ -263,31 +311,6 @@ class Guidance:
             self.vz_d = 0.0
         self.z_d = z
         return self.vz_d, u_lim
-
-    def _steep_entry_climb_s(self, target) -> float:
-        """The time a steep next leg's climb or descent needs from rest at WPNAV_ACCEL_Z
-        (s; NaN: level enough to need no limit). The follower enters that leg no faster
-        than the leg's planned route (its detours included) over this time: the height
-        then arrives with the vehicle, as _leg_height flies it."""
-        z1, z2, nxy = target.z_m, target.next_z_m, target.next_xy
-        if nxy is None or math.isnan(z1) or math.isnan(z2):
-            return math.nan
-        adz = abs(z2 - z1)
-        if adz < 0.5:
-            return math.nan
-        return self._climb_time_s(adz, z2 > z1, 0.0)
-
-    def _climb_time_s(self, adz: float, up: bool, vz_along: float) -> float:
-        """Time the height setpoint takes over adz metres (s): at the rate limit, with the
-        acceleration to it from vz_along and the stop at WPNAV_ACCEL_Z."""
-        cfg = self.cfg
-        az = cfg.accel_z_mps2
-        v = cfg.up_mps if up else cfg.dn_mps
-        v_peak = math.sqrt(az * adz + 0.5 * vz_along * vz_along)     # a triangle profile's peak
-        if v_peak < v:
-            v = v_peak
-        vz0 = vz_along if vz_along < v else v
-        return adz / v + (v - vz0) * (v - vz0) / (2.0 * az * v) + v / (2.0 * az)
 
     def _at_leg_altitude(self, m, tol_m: float) -> bool:
         z = self.leg_z
@@ -361,7 +384,7 @@ class Guidance:
             self._alt_wait = False
             f.start(target.x0_m, target.y0_m, target.x1_m, target.y1_m, target.radius_m, target.stop_at_end,
                     next_xy=target.next_xy, next_speed_mps=target.next_speed_mps,
-                    corner_climb_s=self._steep_entry_climb_s(target), from_xy=(m.x, m.y))
+                    corner_climb_s=steep_entry_climb_s(self.cfg, target), from_xy=(m.x, m.y))
             self.leg_z = target.z_m
             self._next_guid = -math.inf
             self.leg_seq += 1
@@ -390,18 +413,17 @@ class Guidance:
         if not isinstance(target, FlyLeg):
             st.follow = DONE
 
-    def _position_hold(self, m, speed_mps: float) -> None:
-        """Square-root controller towards the hold point -> a velocity setpoint."""
-        cfg = self.cfg
-        sp = self.sp
-        hx, hy = self.hold[0], self.hold[1]
-        dx, dy = hx - m.x, hy - m.y
-        d = math.hypot(dx, dy)
-        if d > 1e-6:
-            v = min(cfg.pos_kp * d, math.sqrt(2.0 * cfg.accel_mps2 * d), speed_mps)
-            vx_d, vy_d = v * dx / d, v * dy / d
-        else:
-            vx_d = vy_d = 0.0
-        sp.horizontal = VELOCITY
-        sp.vx_mps = vx_d
-        sp.vy_mps = vy_d
+
+def position_hold(sp: Setpoint, cfg: GuidanceConfig, hold, m, speed_mps: float) -> None:
+    """Square-root controller towards the hold point -> a velocity setpoint in sp."""
+    hx, hy = hold[0], hold[1]
+    dx, dy = hx - m.x, hy - m.y
+    d = math.hypot(dx, dy)
+    if d > 1e-6:
+        v = min(cfg.pos_kp * d, math.sqrt(2.0 * cfg.accel_mps2 * d), speed_mps)
+        vx_d, vy_d = v * dx / d, v * dy / d
+    else:
+        vx_d = vy_d = 0.0
+    sp.horizontal = VELOCITY
+    sp.vx_mps = vx_d
+    sp.vy_mps = vy_d
