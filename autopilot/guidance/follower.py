@@ -77,12 +77,13 @@ def _curvature_changes(e, nxt) -> bool:
     return True
 
 
-class LegFollower:
-    def __init__(self, cfg: FollowerConfig, law: GuidanceLaw, ekf: CrossTrackEKF,
-                 planner: DetourPlanner | None = None):
+class LegPlanning:
+    """A leg's set-up and its route planned as a path (the detour planner's route, the
+    next leg's start, the corner arcs): what LegFollower flies."""
+
+    def __init__(self, cfg: FollowerConfig, law: GuidanceLaw, planner: DetourPlanner | None = None):
         self.cfg = cfg
         self.law = law
-        self.ekf = ekf
         self.planner = planner
         self.leg: Leg | None = None        # the mission leg
         self.radius = cfg.radius_m
@@ -94,32 +95,14 @@ class LegFollower:
         self.route: LegRoute | None = None
         self.path: Path | None = None
         self.k = 0                         # the path piece being flown
-        self._s_memo = (None, None, None, None, 0.0)   # (x, y, path, k, s) of the last _path_s
-        self._lags_memo = (None,)          # (cfg, ff, p_lag, tau, tau_turn) of _lags
         self.exit = None                   # ((waypoint, next end), the next leg's route, its latches)
-        self.track: Leg | None = None      # what the law follows: a piece, or an arc's tangent
-        self._tan = Leg((0.0, 0.0), (1.0, 0.0))
-        self._psi_track = None
         self._need_plan = False
         self._cont = None                  # the route carried over from the last leg
         self._carry = None                 # (the last leg's path, its piece being flown)
         self._latched: dict = {}
         self._detour_on = -1
-        self.eps = 0.0
-        self.eps_hat = 0.0
-        self.eps_hat_raw = 0.0
-        self.psi_d = 0.0
-        # Eq. 5 against the mission leg (what Fig. 7/9 plot), EKF and raw kinematic
-        self.eps_hat_path = 0.0
-        self.eps_hat_raw_path = 0.0
-        self.n_updates = 0
-        self.replans = 0
         self.events: list = []
         self._next_check = -math.inf
-        self._replan_after = -math.inf
-        self._yaw_gate = False
-        self.accel_ff = 0.0                # the slope of the speed limit (m/s^2), for control
-        self.nose_follows_course = True    # False: a YawTarget points the nose elsewhere (ROI, fixed yaw)
 
     # -- set-up --------------------------------------------------------------------------
     def configure(self, cfg: FollowerConfig, law: GuidanceLaw) -> None:
@@ -225,82 +208,50 @@ class LegFollower:
         U = math.hypot(m.vx, m.vy)
         course = math.atan2(m.vy, m.vx) if U > 1.0 else m.psi
         W = (leg.x1, leg.y1)
-        if self._cont is not None:
-            route = self._cont[0]
-        elif pl is not None:
-            d_int = self.law.intercept_m(leg.xtrack(m.x, m.y), self.cfg.horizon_m)
-            moved = []
-            route = pl.plan_leg(m.x, m.y, course, leg, d_int, moved, self._latched)
-            for mv in moved:
-                self.events.append(SafePointUsed(mv.x_m, mv.y_m, mv.safe_x_m, mv.safe_y_m))
-        else:
-            route = _straight(leg, m.x, m.y)
+        route = self._leg_route(m, pl, course)
         self._cont = None
         if isinstance(route, NoRoute):
             self._no_path(route.reason)
             return
         self.route = route
-        head = []
-        if self._carry is not None:
-            # on from the last leg's path: its pieces of this leg, re-tagged with this
-            # leg's detours, then this leg's last straight piece again with its corner
-            old, k0 = self._carry
-            for k in range(k0, len(old.elems) - 1):
-                tg = old.tag[k]
-                head.append((old.elems[k], old.cap[k], tg - EXIT_TAG0 if tg >= EXIT_TAG0 else -1,
-                             old.stop_after[k]))
-            last = old.elems[-1]
-            tg = old.tag[-1]
-            pts = [(last.x0, last.y0), W]
-            kinds = [START, END]
-            tags = [tg - EXIT_TAG0 if tg >= EXIT_TAG0 else -1]
-        else:
-            pts = list(route.points)
-            kinds = list(route.kinds)
-            tags = [-1] * (len(pts) - 1)
-            for i, d in enumerate(route.detours):
-                for j in range(d.first, d.last):
-                    tags[j] = i
+        head, pts, kinds, tags = _route_pieces(route, self._carry, W)
         self._carry = None
         wp_index = len(pts) - 1
         self.exit = None
         N = self.next_end
         if N is not None and math.dist(N, W) > 1e-6:
+            # the next leg's route from the waypoint, so that the corner there is known
             nleg = Leg(W, N)
-            c_in = leg.psi_p if leg.length > 1e-6 else course
-            for i in range(len(pts) - 1, 0, -1):
-                a, b = pts[i - 1], pts[i]
-                if math.dist(a, b) > 1e-6:
-                    c_in = math.atan2(b[1] - a[1], b[0] - a[0])
-                    break
+            c_in = _course_into(pts, leg, course)
             latched = {}
             ex = pl.plan_leg(W[0], W[1], c_in, nleg, 0.0, [], latched) if pl is not None else _straight(nleg, *W)
             if not isinstance(ex, NoRoute):
                 self.exit = ((W, N), ex, latched)
-                etags = [EXIT_TAG0 - 1] * (len(ex.points) - 1)
-                for i, d in enumerate(ex.detours):
-                    for j in range(d.first, d.last):
-                        etags[j] = EXIT_TAG0 + i
                 pts += list(ex.points[1:])
                 kinds += list(ex.kinds[1:])
-                tags += etags
+                tags += _detour_tags(ex, EXIT_TAG0)
         zs = pl.zones if pl is not None else None
         ccfg = self._corner_cfg()
-        corner = math.inf
-        wp_r = math.inf
-        if self.exit is not None and self.corner_climb_s > 0.0:
-            # the next leg's planned route, not the straight line: a detour gives
-            # its height change the room of the whole way round
-            L = sum(math.dist(a, b) for a, b in zip(self.exit[1].points, self.exit[1].points[1:]))
-            corner = max(L / self.corner_climb_s, U_3D_MIN_MPS)
-            # an arc sized for that speed: the approach is flown at the leg's speed up to
-            # it, not crawled along a wide arc made for cruise (hard-436: 10 s at 0.35 m/s)
-            wp_r = max(corner * corner / ccfg.a_turn_mps2, R_MIN_ARC_M)   # (smaller: a stop)
+        corner, wp_r = _steep_corner(self.exit, self.corner_climb_s, ccfg)
         self.path = build_path(pts, kinds, tags, wp_index, ccfg, zs, head=head, wp_r_max_m=wp_r)
         if self.exit is not None and (self.next_speed != math.inf or self.corner_climb_s > 0.0):
             _cap_from_waypoint(self.path, self.next_speed, corner, ccfg)
         self.k = 0
-        self._set_track_piece(m)
+
+    def _leg_route(self, m, pl, course):
+        """The leg's route: the one carried on from the last leg, the planner's around the
+        zones, or the leg itself (-> a LegRoute, or NoRoute)."""
+        if self._cont is not None:
+            return self._cont[0]
+        leg = self.leg
+        if pl is None:
+            return _straight(leg, m.x, m.y)
+        d_int = self.law.intercept_m(leg.xtrack(m.x, m.y), self.cfg.horizon_m)
+        moved = []
+        route = pl.plan_leg(m.x, m.y, course, leg, d_int, moved, self._latched)
+        for mv in moved:
+            self.events.append(SafePointUsed(mv.x_m, mv.y_m, mv.safe_x_m, mv.safe_y_m))
+        return route
 
     def _no_path(self, reason: str) -> None:
         self._clear_detour("no path")
@@ -312,19 +263,80 @@ class LegFollower:
             self.events.append(AvoidanceCleared(why))
         self._detour_on = -1
 
+
+class LegFollower(LegPlanning):
+    """The leg flown along its planned path (LegPlanning): the piece being flown, the
+    law's course on it (Eq. 4-8 on the EKF's prediction), the detours engaged, the
+    re-plans when pushed off, and the speed allowed along it."""
+
+    def __init__(self, cfg: FollowerConfig, law: GuidanceLaw, ekf: CrossTrackEKF,
+                 planner: DetourPlanner | None = None):
+        super().__init__(cfg, law, planner)
+        self.ekf = ekf
+        self._s_memo = (None, None, None, None, 0.0)   # (x, y, path, k, s) of the last _path_s
+        self._lags_memo = (None,)          # (cfg, ff, p_lag, tau, tau_turn) of _lags
+        self.track: Leg | None = None      # what the law follows: a piece, or an arc's tangent
+        self._tan = Leg((0.0, 0.0), (1.0, 0.0))
+        self._psi_track = None
+        self.eps = 0.0
+        self.eps_hat = 0.0
+        self.eps_hat_raw = 0.0
+        self.psi_d = 0.0
+        # Eq. 5 against the mission leg (what Fig. 7/9 plot), EKF and raw kinematic
+        self.eps_hat_path = 0.0
+        self.eps_hat_raw_path = 0.0
+        self.n_updates = 0
+        self.replans = 0
+        self._replan_after = -math.inf
+        self._yaw_gate = False
+        self.accel_ff = 0.0                # the slope of the speed limit (m/s^2), for control
+        self.nose_follows_course = True    # False: a YawTarget points the nose elsewhere (ROI, fixed yaw)
+
     # -- the step ----------------------------------------------------------------------------
     def update(self, m, t: float) -> float:
         """One guidance step at time t (s) -> psi_d (rad, ENU)."""
         if not self.active:
             return self.psi_d
-        if self._need_plan:
-            self._plan(m)
-            if not self.active:
-                return self.psi_d
-        path = self.path
+        if self._need_plan and not self._plan_path(m):
+            return self.psi_d
         x, y = m.x, m.y
         U = math.hypot(m.vx, m.vy)
-        # on to the next piece; a curvature change is anticipated by the course loop's lag
+        self._advance(x, y, U)
+        if self._passed(x, y):
+            self.mode = DONE
+            self._clear_detour("reached the waypoint")
+            return self.psi_d
+        self._detour_events()
+        if t >= self._next_check and self._planner() is not None:
+            self._next_check = t + 1.0 / self.cfg.check_hz
+            if t >= self._replan_after and self._pushed_off(m):
+                self._replan_after = t + 1.0
+                self.replans += 1
+                self._clear_detour("re-planned")
+                self.exit = None
+                if not self._plan_path(m):
+                    return self.psi_d
+        track, ff = self._set_track_piece(m)
+        eps = track.xtrack(x, y)
+        self._predict(track, m, eps, U)
+        self.psi_d = wrap_pi(self.law.heading(track, m, eps, self.eps_hat) + ff)  # Eq. 8
+        # from a stop, the nose turns to psi_d first: accelerating while it still turns
+        # pushes sideways (the attitude lags the turning frame) and cuts the next corner
+        self._yaw_gate = (self.nose_follows_course and U < YAW_GATE_MPS
+                          and abs(wrap_pi(self.psi_d - m.psi)) > YAW_GATE_RAD)
+        return self.psi_d
+
+    def _plan_path(self, m) -> bool:
+        """The path planned (LegPlanning._plan) and its first piece tracked; False: none."""
+        self._plan(m)
+        if not self.active:
+            return False
+        self._set_track_piece(m)
+        return True
+
+    def _advance(self, x: float, y: float, U: float) -> None:
+        """On to the next piece; a curvature change is anticipated by the course loop's lag."""
+        path = self.path
         ant = U / self.cfg.lat_kp if self.cfg.lat_kp > 0 else 0.0
         els = path.elems
         while self.k < len(els) - 1:
@@ -339,11 +351,10 @@ class LegFollower:
             elif a < e.length - lead:
                 break
             self.k += 1
-        if self._passed(x, y):
-            self.mode = DONE
-            self._clear_detour("reached the waypoint")
-            return self.psi_d
-        tag = path.tag[self.k]
+
+    def _detour_events(self) -> None:
+        """The detour of the piece flown now: engaged and cleared as the pieces change."""
+        tag = self.path.tag[self.k]
         if tag >= EXIT_TAG0 - 1:
             tag = -1          # the next leg's pieces
         if tag != self._detour_on:
@@ -353,19 +364,12 @@ class LegFollower:
                 self.events.append(AvoidanceEngaged(d.obstacle, d.narrow_gap, d.side, d.vertices, d.fence))
             self._detour_on = tag
         self.mode = AVOID if tag >= 0 else PATH
-        if t >= self._next_check and self._planner() is not None:
-            self._next_check = t + 1.0 / self.cfg.check_hz
-            if t >= self._replan_after and self._pushed_off(m):
-                self._replan_after = t + 1.0
-                self.replans += 1
-                self._clear_detour("re-planned")
-                self.exit = None
-                self._plan(m)
-                if not self.active:
-                    return self.psi_d
-        track, ff = self._set_track_piece(m)
+
+    def _predict(self, track: Leg, m, eps: float, U: float) -> None:
+        """The EKF's step along the track, and Eq. 5's predictions of the cross-track
+        error: against the track (EKF and raw) and against the mission leg."""
+        x, y = m.x, m.y
         leg = self.leg
-        eps = track.xtrack(x, y)
         v_along = m.vx * track.ux + m.vy * track.uy
         v_cross = m.vx * track.uy - m.vy * track.ux
         self.ekf.update(v_along, v_cross)
@@ -382,12 +386,6 @@ class LegFollower:
                                            wrap_pi(self.ekf.dpsi + leg.psi_p - track.psi_p - turn), Ts)
         self.eps_hat_raw_path = predict_xtrack(eps_path, U, wrap_pi(leg.psi_p - m.psi - turn), Ts)
         self.n_updates += 1
-        self.psi_d = wrap_pi(self.law.heading(track, m, eps, self.eps_hat) + ff)  # Eq. 8
-        # from a stop, the nose turns to psi_d first: accelerating while it still turns
-        # pushes sideways (the attitude lags the turning frame) and cuts the next corner
-        self._yaw_gate = (self.nose_follows_course and U < YAW_GATE_MPS
-                          and abs(wrap_pi(self.psi_d - m.psi)) > YAW_GATE_RAD)
-        return self.psi_d
 
     def _set_track_piece(self, m):
         """The line the law follows now (a straight piece, or the tangent of an arc at
@@ -536,6 +534,58 @@ class LegFollower:
             # dU/dt = -g U / (1 + g tau), -a U / (v + a tau)
             self.accel_ff = -ff * g * min(U, v + 1.0) / (1.0 + g * tau_b)
         return v
+
+# -- the planning stages of LegFollower._plan ------------------------------------------------
+def _detour_tags(route: LegRoute, base: int) -> list:
+    """Each piece's tag of a route's points: base + its detour, base - 1 where none."""
+    tags = [base - 1] * (len(route.points) - 1)
+    for i, d in enumerate(route.detours):
+        for j in range(d.first, d.last):
+            tags[j] = base + i
+    return tags
+
+
+def _route_pieces(route: LegRoute, carry, W):
+    """-> (head, points, kinds, tags) of the leg's path: its route's, or with carry (the
+    last leg's path, its piece being flown) on from that path: its pieces of this leg,
+    re-tagged with this leg's detours, then this leg's last straight piece again (into
+    the waypoint W) with its corner."""
+    if carry is None:
+        return [], list(route.points), list(route.kinds), _detour_tags(route, 0)
+    old, k0 = carry
+    head = []
+    for k in range(k0, len(old.elems) - 1):
+        tg = old.tag[k]
+        head.append((old.elems[k], old.cap[k], tg - EXIT_TAG0 if tg >= EXIT_TAG0 else -1, old.stop_after[k]))
+    last = old.elems[-1]
+    tg = old.tag[-1]
+    return head, [(last.x0, last.y0), W], [START, END], [tg - EXIT_TAG0 if tg >= EXIT_TAG0 else -1]
+
+
+def _course_into(pts, leg: Leg, course: float) -> float:
+    """The course into the waypoint: along the route's last piece of some length (the
+    leg's, or the vehicle's course, when there is none)."""
+    c_in = leg.psi_p if leg.length > 1e-6 else course
+    for i in range(len(pts) - 1, 0, -1):
+        a, b = pts[i - 1], pts[i]
+        if math.dist(a, b) > 1e-6:
+            c_in = math.atan2(b[1] - a[1], b[0] - a[0])
+            break
+    return c_in
+
+
+def _steep_corner(exit, corner_climb_s: float, ccfg: CornerConfig):
+    """-> (the corner's speed, its arc's largest radius) for a steep next leg (inf, inf:
+    no limit): the next leg's planned route, not the straight line, over the time its
+    height change needs (a detour gives it the room of the whole way round)."""
+    if exit is None or not corner_climb_s > 0.0:
+        return math.inf, math.inf
+    L = sum(math.dist(a, b) for a, b in zip(exit[1].points, exit[1].points[1:]))
+    corner = max(L / corner_climb_s, U_3D_MIN_MPS)
+    # an arc sized for that speed: the approach is flown at the leg's speed up to
+    # it, not crawled along a wide arc made for cruise (hard-436: 10 s at 0.35 m/s)
+    return corner, max(corner * corner / ccfg.a_turn_mps2, R_MIN_ARC_M)   # (smaller: a stop)
+
 
 def _cap_from_waypoint(path: Path, v_next: float, v_corner: float, ccfg: CornerConfig) -> None:
     """The next leg's speed v_next on the path from the waypoint's corner on (its arc and
