@@ -101,6 +101,10 @@ def attitude_mix(c, gains, uz, e_th, r_th, e_ph, r_ph, e_ps, r_ps):
     u_ps = _torque(e_ps, r_ps, c, 14, gains, 4)
     if u_ps != u_ps:
         return nan, nan, nan, nan
+    return _mix(c, uz, u_th, u_ph, u_ps)
+
+
+def _mix(c, uz, u_th, u_ph, u_ps):
     # Mixer.mix, line for line
     umax = c[21]
     l2 = c[22]
@@ -411,7 +415,7 @@ def _compile():
         from numba import njit
         jit = njit(cache=True, fastmath=False)
         g = globals()
-        for name in ("_torque", "attitude_mix", "_wrap_pi", "_thrust", "_tilt", "_cruise", "stage"):
+        for name in ("_torque", "_mix", "attitude_mix", "_wrap_pi", "_thrust", "_tilt", "_cruise", "stage"):
             g[name] = jit(g[name])
         _COMPILED.append(True)
 
