@@ -102,49 +102,14 @@ class Controller:
             self.reset()
             st.pwm = IDLE_PWM
             return IDLE_PWM
+        if self._kernel is not None:
+            pwm = self._compiled_step(sp, m, dt)
+            if pwm is not None:
+                return pwm
         vel = self.velocity
         theta, phi, psi = m.theta, m.phi, m.psi
         hz = sp.horizontal
         psi_d = sp.yaw_rad
-        kern = self._kernel
-        if kern is not None:
-            # the velocity loops' course loop, the attitude targets, the height loop, Eq.
-            # 15-17 and the mixer compiled (control/kernel.py): the same floats; NaN out
-            # (where the interpreted code raises, or meets a NaN) runs the interpreted path
-            h = self.height
-            vx, vy = m.vx, m.vy
-            if sp.vertical:          # (after the velocity loops in the interpreted order: a
-                try:                 # raise here hands over, so that they run first)
-                    uz = self.manual_thrust(sp.throttle, theta, phi)
-                except ValueError:
-                    uz = math.nan
-                height_on = False
-            else:
-                uz = 0.0
-                height_on = True
-            if hz == COURSE:
-                uz, zi, theta_d, phi_d, ui, ts, pwm = kern(
-                    self._kcfg, self._gains, height_on, 0, uz, dt, sp.z_m, sp.vz_mps, m.z, m.vz, h.z_int,
-                    0.0, theta, m.theta_rate, 0.0, phi, m.phi_rate, psi_d, psi, m.psi_rate,
-                    sp.speed_mps, sp.course_rad, vx, vy, sp.accel_fwd_mps2, math.hypot(vx, vy), vel.u_int,
-                    vel.turn_sign)
-            else:
-                if hz == VELOCITY:
-                    ax, ay, hz = *vel.hold_accel(sp.vx_mps, sp.vy_mps, vx, vy, psi), 1
-                else:
-                    ax, ay, hz = sp.theta_d_rad, sp.phi_d_rad, 2
-                uz, zi, theta_d, phi_d, ui, ts, pwm = kern(
-                    self._kcfg, self._gains, height_on, hz, uz, dt, sp.z_m, sp.vz_mps, m.z, m.vz, h.z_int,
-                    ax, theta, m.theta_rate, ay, phi, m.phi_rate, psi_d, psi, m.psi_rate,
-                    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, vel.u_int, vel.turn_sign)
-            if pwm[0] == pwm[0]:
-                h.z_int = zi
-                vel.u_int = ui
-                vel.turn_sign = ts
-                st.theta_d, st.phi_d, st.psi_d, st.uz_N = theta_d, phi_d, psi_d, uz
-                st.pwm = pwm
-                return pwm
-            hz = sp.horizontal
         if hz == COURSE:
             ax, ay = vel.cruise_accel(dt, sp.speed_mps, sp.course_rad, m.vx, m.vy, psi, sp.accel_fwd_mps2)
         elif hz == VELOCITY:
@@ -164,6 +129,52 @@ class Controller:
         st.theta_d, st.phi_d, st.psi_d, st.uz_N = theta_d, phi_d, psi_d, uz
         st.pwm = self.mixer.mix(uz, u_th, u_ph, u_ps)
         return st.pwm
+
+    def _compiled_step(self, sp, m, dt: float):
+        """The velocity loops' course loop, the attitude targets, the height loop, Eq.
+        15-17 and the mixer compiled (control/kernel.py): the same floats -> the PWM, or
+        None (NaN out: where the interpreted code raises, or meets a NaN) for the
+        interpreted path to run."""
+        st = self.status
+        vel = self.velocity
+        kern = self._kernel
+        theta, phi, psi = m.theta, m.phi, m.psi
+        hz = sp.horizontal
+        psi_d = sp.yaw_rad
+        h = self.height
+        vx, vy = m.vx, m.vy
+        if sp.vertical:          # (after the velocity loops in the interpreted order: a
+            try:                 # raise here hands over, so that they run first)
+                uz = self.manual_thrust(sp.throttle, theta, phi)
+            except ValueError:
+                uz = math.nan
+            height_on = False
+        else:
+            uz = 0.0
+            height_on = True
+        if hz == COURSE:
+            uz, zi, theta_d, phi_d, ui, ts, pwm = kern(
+                self._kcfg, self._gains, height_on, 0, uz, dt, sp.z_m, sp.vz_mps, m.z, m.vz, h.z_int,
+                0.0, theta, m.theta_rate, 0.0, phi, m.phi_rate, psi_d, psi, m.psi_rate,
+                sp.speed_mps, sp.course_rad, vx, vy, sp.accel_fwd_mps2, math.hypot(vx, vy), vel.u_int,
+                vel.turn_sign)
+        else:
+            if hz == VELOCITY:
+                ax, ay, hz = *vel.hold_accel(sp.vx_mps, sp.vy_mps, vx, vy, psi), 1
+            else:
+                ax, ay, hz = sp.theta_d_rad, sp.phi_d_rad, 2
+            uz, zi, theta_d, phi_d, ui, ts, pwm = kern(
+                self._kcfg, self._gains, height_on, hz, uz, dt, sp.z_m, sp.vz_mps, m.z, m.vz, h.z_int,
+                ax, theta, m.theta_rate, ay, phi, m.phi_rate, psi_d, psi, m.psi_rate,
+                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, vel.u_int, vel.turn_sign)
+        if pwm[0] != pwm[0]:
+            return None
+        h.z_int = zi
+        vel.u_int = ui
+        vel.turn_sign = ts
+        st.theta_d, st.phi_d, st.psi_d, st.uz_N = theta_d, phi_d, psi_d, uz
+        st.pwm = pwm
+        return pwm
 
     def manual_thrust(self, throttle: float, theta: float, phi: float) -> float:
         """STABILIZE's throttle stick (0..1) -> the collective uz (N): mid stick the
