@@ -260,7 +260,21 @@ class SafetyLayer:
         self._acc = None
         ox, oy = vdx, vdy
         slide = cfg.behave == Behaviour.SLIDE
-        pre = self.prefilter
+        vdx, vdy = self._limit_near(x, y, vx, vy, vdx, vdy, pdx, pdy, pmx, pmy, reach, R, slide)
+        ch = abs(vdx - ox) + abs(vdy - oy)
+        self.acting = ch > 1e-3
+        if self.acting:
+            self.acted_t = t
+        if self.acting and t >= self._next_text:
+            self._next_text = t + cfg.text_interval_s
+            self.events.append(SafetyLimited(slide, math.hypot(ox, oy), math.hypot(vdx, vdy),
+                                             self.clearance_m - m))
+        return vdx, vdy
+
+    def _limit_near(self, x, y, vx, vy, vdx, vdy, pdx, pdy, pmx, pmy, reach, R, slide):
+        """limit's phase with an outline near (within R, the gates not clear): the demand
+        constrained by each boundary whose stopping paths come within reach."""
+        ox, oy = vdx, vdy
         R_far = R + FAR_EPS_M
         # sliding off one edge can push into another (a concave corner): a second pass
         for _pass in (0, 1) if slide else (0,):
@@ -286,49 +300,48 @@ class SafetyLayer:
                     vdx, vdy = self._constrain(d, nx, ny, vx, vy, vdx, vdy, slide)
                     continue
                 # inside the outline itself (a collision already): every edge, out the
-                # nearest way; outside, an edge facing away is never touched first (its
-                # ends belong to edges facing the vehicle)
+                # nearest way
                 inside = (ddx == 0.0 and ddy == 0.0) and point_in_polygon(x, y, sh.verts)
-                for e0x, e0y, e1x, e1y, enx, eny, ec, wx, wy, L2, L in sh.edges:
-                    h = enx * x + eny * y - ec           # height over the edge's line
-                    if h < 0.0 and not inside:
-                        continue
-                    if pre and h > R_far:
-                        continue                         # the edge is farther than its line
-                    tt = ((x - e0x) * wx + (y - e0y) * wy) / L2
-                    tt = 0.0 if tt < 0.0 else (1.0 if tt > 1.0 else tt)
-                    qx, qy = e0x + tt * wx, e0y + tt * wy
-                    ex, ey = x - qx, y - qy
-                    d = math.hypot(ex, ey)
-                    if d > R:
-                        continue
-                    if d > reach:
-                        # the gate: both stopping paths stay farther than reach from the
-                        # edge's line (cheap: both ends are), or from the edge itself
-                        far = h > reach
-                        if (far and enx * pdx + eny * pdy - ec > reach or
-                                pre and _beyond_edge_end(x, y, pdx, pdy, e0x, e0y, wx, wy, L, reach) or
-                                _seg_seg_dist(x, y, pdx, pdy, e0x, e0y, e1x, e1y) > reach) and \
-                                (far and enx * pmx + eny * pmy - ec > reach or
-                                 pre and _beyond_edge_end(x, y, pmx, pmy, e0x, e0y, wx, wy, L, reach) or
-                                 _seg_seg_dist(x, y, pmx, pmy, e0x, e0y, e1x, e1y) > reach):
-                            continue
-                    if d < 1e-9:
-                        continue
-                    nx, ny = ex / d, ey / d
-                    if inside:
-                        nx, ny, d = -nx, -ny, -d
-                    vdx, vdy = self._constrain(d, nx, ny, vx, vy, vdx, vdy, slide)
+                vdx, vdy = self._limit_edges(sh, inside, x, y, vx, vy, vdx, vdy, pdx, pdy, pmx, pmy, reach, R, R_far,
+                                             slide)
             if vdx == ox and vdy == oy:
                 break                # nothing limited: the second pass would not either
-        ch = abs(vdx - ox) + abs(vdy - oy)
-        self.acting = ch > 1e-3
-        if self.acting:
-            self.acted_t = t
-        if self.acting and t >= self._next_text:
-            self._next_text = t + cfg.text_interval_s
-            self.events.append(SafetyLimited(slide, math.hypot(ox, oy), math.hypot(vdx, vdy),
-                                             self.clearance_m - m))
+        return vdx, vdy
+
+    def _limit_edges(self, sh, inside, x, y, vx, vy, vdx, vdy, pdx, pdy, pmx, pmy, reach, R, R_far, slide):
+        """A polygon's edges near: outside it, an edge facing away is never touched first
+        (its ends belong to edges facing the vehicle)."""
+        pre = self.prefilter
+        for e0x, e0y, e1x, e1y, enx, eny, ec, wx, wy, L2, L in sh.edges:
+            h = enx * x + eny * y - ec           # height over the edge's line
+            if h < 0.0 and not inside:
+                continue
+            if pre and h > R_far:
+                continue                         # the edge is farther than its line
+            tt = ((x - e0x) * wx + (y - e0y) * wy) / L2
+            tt = 0.0 if tt < 0.0 else (1.0 if tt > 1.0 else tt)
+            qx, qy = e0x + tt * wx, e0y + tt * wy
+            ex, ey = x - qx, y - qy
+            d = math.hypot(ex, ey)
+            if d > R:
+                continue
+            if d > reach:
+                # the gate: both stopping paths stay farther than reach from the
+                # edge's line (cheap: both ends are), or from the edge itself
+                far = h > reach
+                if (far and enx * pdx + eny * pdy - ec > reach or
+                        pre and _beyond_edge_end(x, y, pdx, pdy, e0x, e0y, wx, wy, L, reach) or
+                        _seg_seg_dist(x, y, pdx, pdy, e0x, e0y, e1x, e1y) > reach) and \
+                        (far and enx * pmx + eny * pmy - ec > reach or
+                         pre and _beyond_edge_end(x, y, pmx, pmy, e0x, e0y, wx, wy, L, reach) or
+                         _seg_seg_dist(x, y, pmx, pmy, e0x, e0y, e1x, e1y) > reach):
+                    continue
+            if d < 1e-9:
+                continue
+            nx, ny = ex / d, ey / d
+            if inside:
+                nx, ny, d = -nx, -ny, -d
+            vdx, vdy = self._constrain(d, nx, ny, vx, vy, vdx, vdy, slide)
         return vdx, vdy
 
     def _clear(self, x, y, pdx, pdy, pmx, pmy, reach, D) -> bool:
