@@ -192,6 +192,20 @@ def fence_outside(shape, margin_m: float, circle_sides: int = CIRCLE_SIDES,
     return [inflate_convex(p, margin_m, corner_step) if margin_m > 0 else p for p in pieces]
 
 
+def _cut(free: list, t0: float, t1: float) -> list:
+    """The free parts [(a, b), ...] of an edge (its parameter 0..1) less (t0, t1)."""
+    nxt = []
+    for a, b in free:
+        if t1 <= a or t0 >= b:
+            nxt.append((a, b))
+            continue
+        if t0 > a:
+            nxt.append((a, t0))
+        if t1 < b:
+            nxt.append((t1, b))
+    return nxt
+
+
 class SafetyZones:
     """obstacles: exclusion Polygons/Circles, inflated by margin_m; inclusion: fence
     shapes the flight must stay margin of the fence (fence_margin_m) inside; gap_m:
@@ -298,12 +312,28 @@ class SafetyZones:
         reach_from: a point outside the zones the vehicle comes from. An exit into a
         pocket enclosed by zones cannot be flown to from there: the nearest exit with a
         route from reach_from is taken (docs/paper.md, "Nearest safe point")."""
-        cs = self.cs
-        P = len(cs)
-        if P == 0:
+        if len(self.cs) == 0:
             return (x, y)
+        exits = self._exits(x, y, offset_m, reach_m)
+        # stable: among equally near exits the first found, as a strict minimum would
+        exits.sort(key=lambda e: e[0])
+        if not exits:
+            return None
+        if reach_from is not None and len(exits) > 1:
+            # from inside a zone (a previous waypoint in one), from where it is left
+            ref = self.nearest_safe(*reach_from, offset_m, reach_m) if self.inside(reach_from) \
+                else tuple(reach_from)
+            if ref is not None:
+                for _, ex, ey in exits[:MAX_EXITS_TRIED]:
+                    if self.graph.shortest_path(ref, (ex, ey)) is not None:
+                        return (ex, ey)
+        return (exits[0][1], exits[0][2])
+
+    def _exits(self, x: float, y: float, g: float, reach_m: float) -> list:
+        """The points of the union's boundary (the zones grown by g) nearest (x, y), one
+        per free part of each grown edge, within reach_m: [(distance, x, y), ...]."""
+        cs = self.cs
         bb = cs.bbox
-        g = offset_m
         near = np.nonzero((bb[:, 0] - reach_m - g <= x) & (x <= bb[:, 2] + reach_m + g) &
                           (bb[:, 1] - reach_m - g <= y) & (y <= bb[:, 3] + reach_m + g))[0].tolist()
         grown = {z: _grown_vertices(cs, z, g) for z in near}
@@ -329,17 +359,7 @@ class SafetyZones:
                     iv = clip_segment(ax, ay, bx, by, cs.N[o][m], cs.d[o][m] + g, [True] * int(m.sum()), tol=1e-6)
                     if iv is None:
                         continue
-                    t0, t1 = iv
-                    nxt = []
-                    for a, b in free:
-                        if t1 <= a or t0 >= b:
-                            nxt.append((a, b))
-                            continue
-                        if t0 > a:
-                            nxt.append((a, t0))
-                        if t1 < b:
-                            nxt.append((t1, b))
-                    free = nxt
+                    free = _cut(free, iv[0], iv[1])
                     if not free:
                         break
                 for a, b in free:
@@ -348,19 +368,7 @@ class SafetyZones:
                     d = math.hypot(ex - x, ey - y)
                     if d <= reach_m:
                         exits.append((d, float(ex), float(ey)))
-        # stable: among equally near exits the first found, as a strict minimum would
-        exits.sort(key=lambda e: e[0])
-        if not exits:
-            return None
-        if reach_from is not None and len(exits) > 1:
-            # from inside a zone (a previous waypoint in one), from where it is left
-            ref = self.nearest_safe(*reach_from, offset_m, reach_m) if self.inside(reach_from) \
-                else tuple(reach_from)
-            if ref is not None:
-                for _, ex, ey in exits[:MAX_EXITS_TRIED]:
-                    if self.graph.shortest_path(ref, (ex, ey)) is not None:
-                        return (ex, ey)
-        return (exits[0][1], exits[0][2])
+        return exits
 
     def path_clear(self, pts, cut_m: float = 0.0, ignore=()) -> bool:
         """The polyline pts intrudes at most cut_m into any zone (zones in `ignore`
