@@ -139,36 +139,19 @@ class DetourPlanner:
         return self._plan_leg(P, course, leg, d_int, out_events, latched, anchored)
 
     def _plan_leg(self, P, course, leg, d_int, out_events, latched, anchored):
+        """The leg's route from P: along the leg, with a detour around each blocked
+        stretch the look-ahead reaches, rejoining it (or ending at its end)."""
         zs = self.zones
         cfg = self.cfg
-        x, y = P
         latched = {} if latched is None else latched
         L = leg.length
         end = (leg.x1, leg.y1)
         if L < 1e-6:
             return self._to_point(P, end, course, out_events, latched)
-        s0 = min(max(leg.along(x, y), 0.0), L)
-        eps = leg.xtrack(x, y)
-        off = abs(eps) > 0.5 or leg.along(x, y) < -0.5
-        join_blocked = False
-        if off:
-            # the intended track: the law's line into the leg, then 20 m of the leg
-            qx, qy, _ = _walk(leg, s0, d_int)
-            q2x, q2y, _ = _walk(leg, s0, d_int + max(20.0, abs(eps)))
-            join_blocked = zs.segments_blocked([P, P], [(qx, qy), (q2x, q2y)], 0.0, ignore_at=P)
-        # a start on the leg is its projection (the law follows the leg itself); an
-        # anchored one (out of a zone) goes from there to where the law meets the leg
-        pts = [P if (join_blocked or anchored) else leg.point_at(s0)]
-        kinds = [START]
+        pts, kinds, cur_s, off, join_blocked = self._leg_start(P, leg, d_int, anchored)
         detours = []
-        if anchored and off and not join_blocked:
-            s0 = min(s0 + d_int, L)
-            pts.append(leg.point_at(s0))
-            kinds.append(JOIN)
-        cur_s = s0
         first = True
         crs = course
-        rejoin = max(cfg.rejoin_m, 1.0)
         for _ in range(100):
             ivs = [iv for iv in zs.blocked_intervals(leg, cur_s, math.inf) if iv[1] > 1e-3]
             if not ivs and not (first and join_blocked):
@@ -184,18 +167,7 @@ class DetourPlanner:
                 kinds.append(JOIN)
                 crs = leg.psi_p
                 ivs = [iv for iv in zs.blocked_intervals(leg, cur_s, math.inf) if iv[1] > 1e-3]
-            d_T = max(d_int if (first and off) else 0.0, rejoin)
-            reach = max(cfg.horizon_m, d_T)
-            for a, b, _ in ivs:
-                if a < reach:
-                    d_T = max(d_T, b + rejoin)
-                    reach = max(reach, d_T + cfg.horizon_m)
-            for _ in range(5):
-                # a rejoin point inside a zone (another obstacle on the leg) moves on
-                tx, ty, past_end = _walk(leg, cur_s, d_T)
-                if past_end or not zs.inside((tx, ty)):
-                    break
-                d_T += rejoin
+            tx, ty, past_end = self._rejoin_point(leg, cur_s, ivs, d_int if (first and off) else 0.0)
             A = pts[-1]
             res = self._detour(A, (tx, ty), crs, out_events, latched, moved_ok=not past_end)
             if isinstance(res, NoRoute) and not past_end:
@@ -223,6 +195,50 @@ class DetourPlanner:
         else:
             kinds[-1] = END
         return LegRoute(tuple(pts), tuple(kinds), tuple(detours))
+
+    def _leg_start(self, P, leg, d_int, anchored):
+        """Where the leg's route starts -> (points, kinds, the distance along the leg it
+        goes on from, the vehicle off the leg, its way onto the leg blocked)."""
+        x, y = P
+        L = leg.length
+        s0 = min(max(leg.along(x, y), 0.0), L)
+        eps = leg.xtrack(x, y)
+        off = abs(eps) > 0.5 or leg.along(x, y) < -0.5
+        join_blocked = False
+        if off:
+            # the intended track: the law's line into the leg, then 20 m of the leg
+            qx, qy, _ = _walk(leg, s0, d_int)
+            q2x, q2y, _ = _walk(leg, s0, d_int + max(20.0, abs(eps)))
+            join_blocked = self.zones.segments_blocked([P, P], [(qx, qy), (q2x, q2y)], 0.0, ignore_at=P)
+        # a start on the leg is its projection (the law follows the leg itself); an
+        # anchored one (out of a zone) goes from there to where the law meets the leg
+        pts = [P if (join_blocked or anchored) else leg.point_at(s0)]
+        kinds = [START]
+        if anchored and off and not join_blocked:
+            s0 = min(s0 + d_int, L)
+            pts.append(leg.point_at(s0))
+            kinds.append(JOIN)
+        return pts, kinds, s0, off, join_blocked
+
+    def _rejoin_point(self, leg, cur_s, ivs, d_join):
+        """Where a detour from cur_s rejoins the leg: AVD_REJOIN past every blocked
+        stretch within reach (and at least d_join on), moved on out of any zone ->
+        (x, y, past the leg's end)."""
+        cfg = self.cfg
+        rejoin = max(cfg.rejoin_m, 1.0)
+        d_T = max(d_join, rejoin)
+        reach = max(cfg.horizon_m, d_T)
+        for a, b, _ in ivs:
+            if a < reach:
+                d_T = max(d_T, b + rejoin)
+                reach = max(reach, d_T + cfg.horizon_m)
+        for _ in range(5):
+            # a rejoin point inside a zone (another obstacle on the leg) moves on
+            tx, ty, past_end = _walk(leg, cur_s, d_T)
+            if past_end or not self.zones.inside((tx, ty)):
+                break
+            d_T += rejoin
+        return tx, ty, past_end
 
     def _to_point(self, P, end, course, out_events, latched):
         """A leg of no length: straight to its end, around the zones if need be."""
