@@ -131,6 +131,23 @@ class VisibilityGraph:
             return None
         goal_w = {n: w for n, w in zip(g_nodes.tolist(), g_w.tolist())
                   if not crosses(goal, (xy[n, 0], xy[n, 1]))}
+        goal_parent, came = self._astar(start, goal, s_nodes, s_w, goal_w, crosses, forbid is not None)
+        if goal_parent is None:
+            return None
+        route = [goal]
+        nd = goal_parent
+        while nd is not None:
+            route.append((float(xy[nd, 0]), float(xy[nd, 1])))
+            nd = came[nd]
+        route.append(start)
+        route.reverse()
+        return route
+
+    def _astar(self, start, goal, s_nodes, s_w, goal_w, crosses, forbidding: bool):
+        """A* over the visibility graph from the nodes the start sees (s_nodes, at s_w)
+        to the goal (seen from the nodes in goal_w, at their weights), no edge crossing
+        the forbidden segment -> (the goal's parent node or None, each node's parent)."""
+        xy = self.all_xy
         gx, gy = goal
         # A*: node -1 is the goal
         dist = {}
@@ -160,21 +177,12 @@ class VisibilityGraph:
             for nb, w in self.adj[nd]:
                 ng = g + w
                 if ng < dist.get(nb, math.inf):
-                    if forbid is not None and crosses((xy[nd, 0], xy[nd, 1]), (xy[nb, 0], xy[nb, 1])):
+                    if forbidding and crosses((xy[nd, 0], xy[nd, 1]), (xy[nb, 0], xy[nb, 1])):
                         continue
                     dist[nb] = ng
                     came[nb] = nd
                     heapq.heappush(heap, (ng + math.hypot(xy[nb, 0] - gx, xy[nb, 1] - gy), ng, nb))
-        if goal_parent is None:
-            return None
-        route = [goal]
-        nd = goal_parent
-        while nd is not None:
-            route.append((float(xy[nd, 0]), float(xy[nd, 1])))
-            nd = came[nd]
-        route.append(start)
-        route.reverse()
-        return route
+        return goal_parent, came
 
     def _mask(self, polys, k):
         if not polys:
