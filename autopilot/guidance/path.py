@@ -200,23 +200,7 @@ def build_path(pts, kinds, tags, wp_index: int, cfg: CornerConfig, zones=None, i
     before the polyline (the arc or the stop carried over from the last leg, ending at
     pts[0]). wp_r_max_m: the largest radius of the waypoint's arc (a corner flown slowly
     needs no wide one)."""
-    # drop repeated points
-    P, K, T = [tuple(map(float, pts[0]))], [kinds[0]], []
-    wpi = 0 if wp_index == 0 else None
-    for i in range(1, len(pts)):
-        p = tuple(map(float, pts[i]))
-        if math.dist(p, P[-1]) < 1e-3:
-            if i == wp_index:
-                K[-1] = WAYPOINT
-                wpi = len(P) - 1
-            continue
-        P.append(p)
-        K.append(WAYPOINT if i == wp_index else kinds[i])
-        T.append(tags[i - 1] if i - 1 < len(tags) else -1)
-        if i == wp_index:
-            wpi = len(P) - 1
-    if wpi is None:
-        wpi = len(P) - 1
+    P, K, T, wpi = _drop_repeats(pts, kinds, tags, wp_index)
     path = Path()
     path.wp = P[wpi]
     for e, cap, tag, stop in head:
@@ -235,7 +219,38 @@ def build_path(pts, kinds, tags, wp_index: int, cfg: CornerConfig, zones=None, i
     # corners, zone corners merged at their mitre point
     corners = [_Corner(P[i], _unit(P[i - 1], P[i]), _unit(P[i], P[i + 1]), K[i], i, i) for i in range(1, n - 1)]
     corners = _merge(corners, P, cfg, zones, ignore)
+    _corner_radii(corners, P, cfg, zones, ignore, wp_r_max_m)
+    _add_pieces(path, corners, P, T, cfg)
+    if not path.elems:
+        path.add(Leg(P[0], (P[0][0] + 1e-3, P[0][1])), math.inf, -1)
+    path.finish(cfg.accel_mps2, cfg.a_turn_mps2 / 0.8)
+    return path
 
+
+def _drop_repeats(pts, kinds, tags, wp_index: int):
+    """The polyline without repeated points -> (points, kinds, tags per segment, the
+    waypoint's index)."""
+    P, K, T = [tuple(map(float, pts[0]))], [kinds[0]], []
+    wpi = 0 if wp_index == 0 else None
+    for i in range(1, len(pts)):
+        p = tuple(map(float, pts[i]))
+        if math.dist(p, P[-1]) < 1e-3:
+            if i == wp_index:
+                K[-1] = WAYPOINT
+                wpi = len(P) - 1
+            continue
+        P.append(p)
+        K.append(WAYPOINT if i == wp_index else kinds[i])
+        T.append(tags[i - 1] if i - 1 < len(tags) else -1)
+        if i == wp_index:
+            wpi = len(P) - 1
+    if wpi is None:
+        wpi = len(P) - 1
+    return P, K, T, wpi
+
+
+def _corner_radii(corners, P, cfg: CornerConfig, zones, ignore, wp_r_max_m: float) -> None:
+    """Each corner's radius (c.R), tangent length (c.t) and arc (c.arc, None: a stop)."""
     # radii: the limits of each corner, then the pieces between shared in proportion
     for k, c in enumerate(corners):
         if c.D < 1e-3:
@@ -274,7 +289,10 @@ def build_path(pts, kinds, tags, wp_index: int, cfg: CornerConfig, zones=None, i
         else:
             c.R, c.t, c.arc = 0.0, 0.0, None
 
-    # elements
+
+def _add_pieces(path: Path, corners, P, T, cfg: CornerConfig) -> None:
+    """The path's pieces: the straight pieces between the corners and their arcs (a
+    corner without one a stop), and where the waypoint is passed."""
     cur = P[0]
     wp_done = False
     for k, c in enumerate(corners):
@@ -314,10 +332,6 @@ def build_path(pts, kinds, tags, wp_index: int, cfg: CornerConfig, zones=None, i
         path.wp_normal = path.wp_u = _unit(P[-2], P[-1])
         path.wp_S = path.length
         path.after_wp = len(path.elems)
-    if not path.elems:
-        path.add(Leg(P[0], (P[0][0] + 1e-3, P[0][1])), math.inf, -1)
-    path.finish(cfg.accel_mps2, cfg.a_turn_mps2 / 0.8)
-    return path
 
 
 def _outline_radius(corners, k: int) -> float:
