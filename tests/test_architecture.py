@@ -57,8 +57,9 @@ def test_a_forbidden_import_breaks_its_contract(tmp_path, module, line, contract
     assert f"{name} BROKEN" in text, r.stdout[-3000:]
 
 
-# -- the size and state limits inside autopilot/navigation (issue 14) ------------------------------
-NAV_DIR = ROOT / "autopilot" / "navigation"
+# -- the size limits in all of autopilot/, the state limits inside autopilot/navigation (issue 14) --
+AUTOPILOT_DIR = ROOT / "autopilot"
+NAV_DIR = AUTOPILOT_DIR / "navigation"
 MAX_CLASS_LINES, MAX_FUNCTION_LINES = 350, 60
 
 
@@ -105,6 +106,13 @@ def _nav_trees():
 
 def test_navigation_has_no_class_over_350_lines_and_no_function_over_60():
     found = {path: bad for path, tree in _nav_trees() if (bad := oversized(tree))}
+    assert found == {}
+
+
+def test_autopilot_has_no_class_over_350_lines_and_no_function_over_60():
+    import ast
+    trees = [(p.relative_to(ROOT).as_posix(), ast.parse(p.read_text())) for p in sorted(AUTOPILOT_DIR.rglob("*.py"))]
+    found = {path: bad for path, tree in trees if (bad := oversized(tree))}
     assert found == {}
 
 
