@@ -74,6 +74,31 @@ def climb_time_s(cfg: GuidanceConfig, adz: float, up: bool, vz_along: float) -> 
     return adz / v + (v - vz0) * (v - vz0) / (2.0 * az * v) + v / (2.0 * az)
 
 
+def nose_target(yaw, yaw_d, m, dt: float, slew_radps: float):
+    """The nose target for a YawTarget (rad, ENU), on from yaw_d (None: from where the
+    nose points now); None for a mode that sets none (the course's heading stays)."""
+    if yaw_d is None:
+        yaw_d = m.psi               # from where the nose points now
+    mode = yaw.mode
+    if mode == YAW_ROI:
+        dx, dy = yaw.x_m - m.x, yaw.y_m - m.y
+        if math.hypot(dx, dy) > 1.0:       # right over the ROI the bearing is undefined
+            yaw_d = math.atan2(dy, dx)
+    elif mode == YAW_FIXED:
+        rate = yaw.rate_radps if yaw.rate_radps > 0 else slew_radps
+        err = wrap_pi(yaw.psi_rad - yaw_d)
+        if yaw.direction and err * yaw.direction < 0 and abs(err) > 1e-3:
+            err += 2.0 * math.pi * yaw.direction      # the long way round, as asked
+        step = rate * dt
+        yaw_d = wrap_pi(yaw_d + (err if abs(err) <= step else math.copysign(step, err)))
+    elif mode == YAW_RATE:
+        rate = yaw.rate_radps if math.isfinite(yaw.rate_radps) else 0.0
+        yaw_d = wrap_pi(yaw_d + rate * dt)
+    else:
+        return None
+    return yaw_d
+
+
 class Guidance:
     def __init__(self, cfg: GuidanceConfig, follower: LegFollower):
         self.cfg = cfg
@@ -122,49 +147,80 @@ class Guidance:
         self.follower.nose_follows_course = yaw is None
         self._step_inner(target, m, dt, gt.speed_mps)
         if yaw is not None:
-            sp.yaw_rad = self._yaw(yaw, m, dt)
+            self.yaw_d = yaw_d = nose_target(yaw, self.yaw_d, m, dt, self.cfg.yaw_slew_radps)
+            if yaw_d is not None:
+                sp.yaw_rad = yaw_d
         else:
             self.yaw_d = None
         return sp
 
-    def _yaw(self, yaw, m, dt: float) -> float:
-        """The nose target for a YawTarget (rad, ENU)."""
-        if self.yaw_d is None:
-            self.yaw_d = m.psi          # from where the nose points now
-        mode = yaw.mode
-        if mode == YAW_ROI:
-            dx, dy = yaw.x_m - m.x, yaw.y_m - m.y
-            if math.hypot(dx, dy) > 1.0:       # right over the ROI the bearing is undefined
-                self.yaw_d = math.atan2(dy, dx)
-        elif mode == YAW_FIXED:
-            rate = yaw.rate_radps if yaw.rate_radps > 0 else self.cfg.yaw_slew_radps
-            err = wrap_pi(yaw.psi_rad - self.yaw_d)
-            if yaw.direction and err * yaw.direction < 0 and abs(err) > 1e-3:
-                err += 2.0 * math.pi * yaw.direction      # the long way round, as asked
-            step = rate * dt
-            self.yaw_d = wrap_pi(self.yaw_d + (err if abs(err) <= step else math.copysign(step, err)))
-        elif mode == YAW_RATE:
-            rate = yaw.rate_radps if math.isfinite(yaw.rate_radps) else 0.0
-            self.yaw_d = wrap_pi(self.yaw_d + rate * dt)
-        else:
-            self.yaw_d = None
-            return self.sp.yaw_rad
-        return self.yaw_d
-
     def _step_inner(self, target, m, dt: float, speed_mps: float) -> None:
-        """The motors run: the setpoint of the target's kind (a leg, a take-off, a hold,
-        a landing, a velocity, the pilot's)."""
+        """The motors run: a leg's cruise here (the step of most of a mission); a stop at
+        its end and the other targets in _hold_step, a velocity or the pilot's apart."""
         sp = self.sp
         st = self.status
         sp.motors = MOTORS_RUN
         sp.accel_fwd_mps2 = 0.0
         self._running = True
+        if isinstance(target, FlyLeg):
+            f = self.follower
+            fm = f.mode                 # (f.active without the property call: 250 Hz)
+            if (fm == PATH or fm == AVOID) and m.t >= self._next_guid:
+                self._next_guid = m.t + 1.0 / self.cfg.rate_hz - 1e-9
+                self._follow(target, m)
+                fm = f.mode             # (update may have changed it)
+            if fm == PATH or fm == AVOID or (fm == DONE and not target.stop_at_end and not self._alt_wait):
+                # cruise (on past a leg's end that does not stop, until the next leg)
+                sp.horizontal = COURSE
+                sp.course_rad = self.psi_d
+                U = math.hypot(m.vx, m.vy)
+                v_lim = f.speed_limit(m.x, m.y, U)
+                sp.speed_mps = min(speed_mps, v_lim)
+                # the ramp's slope while it is what limits (docs/paper.md §8)
+                sp.accel_fwd_mps2 = f.accel_ff if v_lim <= speed_mps else 0.0
+                z = self.leg_z
+                vz_d = 0.0
+                if z == self.z_d and self.vz_d == 0.0:
+                    pass                        # a level leg at its height: nothing to fly (250 Hz)
+                elif not math.isnan(z):
+                    # a leg that stops is done within its acceptance radius: the height
+                    # arrives there
+                    d_rem = f.remaining_m(m.x, m.y) - (f.radius if target.stop_at_end else 0.0)
+                    vz_d, u_lim = self._leg_height(z, d_rem if d_rem > 0.0 else 0.0, U, sp.speed_mps, dt)
+                    if u_lim < sp.speed_mps:
+                        sp.speed_mps = u_lim
+                        sp.accel_fwd_mps2 = 0.0
+                else:
+                    self.vz_d = 0.0
+                sp.z_m = self.z_d
+                sp.vz_mps = vz_d
+                st.z_target_m = self.z_d
+                st.speed_target_mps = sp.speed_mps
+                return
+        elif isinstance(target, FlyVelocity):
+            self._velocity(target, m, dt)
+            return
+        elif isinstance(target, (PilotAngle, PilotVelocity)):
+            self._pilot(target, m, dt)
+            return
+        self._hold_step(target, m, dt, speed_mps)
+
+    def _hold_step(self, target, m, dt: float, speed_mps: float) -> None:
+        """A position held (a square-root controller to the hold point, a velocity) with
+        the target's vertical profile: a leg stopped at its end, a take-off, a hold, a
+        landing."""
         cfg = self.cfg
+        sp = self.sp
+        st = self.status
         vz_d = 0.0
         if isinstance(target, FlyLeg):
-            vz_d = self._fly_leg(target, m, dt, speed_mps)
-            if vz_d is None:
-                return                  # cruising: the course and speed are set
+            # stopped at the leg's end: its altitude, approached as a hold approaches one;
+            # the leg is done once it is there (ArduCopter's 3-D destination)
+            vz_d = self._ramp_z(self.hold[2], dt)
+            f = self.follower
+            if st.done is None and f.mode == DONE and self._at_leg_altitude(m, LEG_ALT_DONE_M):
+                st.done = target
+                st.end_xy = f.end_point
         elif isinstance(target, TakeOff):
             rate = cfg.climb_mps
             top = target.z_m
@@ -179,64 +235,22 @@ class Guidance:
             if math.hypot(m.vx, m.vy) < 1.0 and math.hypot(m.x - hx, m.y - hy) < 1.5 or self.z_d < m.z - 0.5:
                 self.z_d = max(target.floor_m, self.z_d - cfg.land_mps * dt)
                 vz_d = -cfg.land_mps
-        elif isinstance(target, FlyVelocity):
-            self._velocity(target, m, dt)
-            return
-        elif isinstance(target, (PilotAngle, PilotVelocity)):
-            self._pilot(target, m, dt)
-            return
-        position_hold(sp, cfg, self.hold, m, speed_mps)
+        # square-root controller towards the hold point -> a velocity setpoint
+        hx, hy = self.hold[0], self.hold[1]
+        dx, dy = hx - m.x, hy - m.y
+        d = math.hypot(dx, dy)
+        if d > 1e-6:
+            v = min(cfg.pos_kp * d, math.sqrt(2.0 * cfg.accel_mps2 * d), speed_mps)
+            vx_d, vy_d = v * dx / d, v * dy / d
+        else:
+            vx_d = vy_d = 0.0
+        sp.horizontal = VELOCITY
+        sp.vx_mps = vx_d
+        sp.vy_mps = vy_d
         sp.z_m = self.z_d
         sp.vz_mps = vz_d
         st.z_target_m = self.z_d
         st.speed_target_mps = 0.0
-
-    def _fly_leg(self, target, m, dt: float, speed_mps: float):
-        """A mission leg: the follower at GD_RATE_HZ, then the cruise along its course;
-        -> None while cruising, else (stopped at the leg's end) the height rate asked."""
-        sp = self.sp
-        st = self.status
-        f = self.follower
-        fm = f.mode                 # (f.active without the property call: 250 Hz)
-        if (fm == PATH or fm == AVOID) and m.t >= self._next_guid:
-            self._next_guid = m.t + 1.0 / self.cfg.rate_hz - 1e-9
-            self._follow(target, m)
-        fm = f.mode                 # (update may have changed it)
-        if fm == PATH or fm == AVOID or (fm == DONE and not target.stop_at_end and not self._alt_wait):
-            # cruise (on past a leg's end that does not stop, until the next leg)
-            sp.horizontal = COURSE
-            sp.course_rad = self.psi_d
-            U = math.hypot(m.vx, m.vy)
-            v_lim = f.speed_limit(m.x, m.y, U)
-            sp.speed_mps = min(speed_mps, v_lim)
-            # the ramp's slope while it is what limits (docs/paper.md §8)
-            sp.accel_fwd_mps2 = f.accel_ff if v_lim <= speed_mps else 0.0
-            z = self.leg_z
-            if z == self.z_d and self.vz_d == 0.0:
-                vz_d = 0.0                  # a level leg at its height: nothing to fly (250 Hz)
-            elif not math.isnan(z):
-                # a leg that stops is done within its acceptance radius: the height
-                # arrives there
-                d_rem = f.remaining_m(m.x, m.y) - (f.radius if target.stop_at_end else 0.0)
-                vz_d, u_lim = self._leg_height(z, d_rem if d_rem > 0.0 else 0.0, U, sp.speed_mps, dt)
-                if u_lim < sp.speed_mps:
-                    sp.speed_mps = u_lim
-                    sp.accel_fwd_mps2 = 0.0
-            else:
-                vz_d = 0.0
-                self.vz_d = 0.0
-            sp.z_m = self.z_d
-            sp.vz_mps = vz_d
-            st.z_target_m = self.z_d
-            st.speed_target_mps = sp.speed_mps
-            return None
-        # stopped at the leg's end: its altitude, approached as a hold approaches one;
-        # the leg is done once it is there (ArduCopter's 3-D destination)
-        vz_d = self._ramp_z(self.hold[2], dt)
-        if st.done is None and f.mode == DONE and self._at_leg_altitude(m, LEG_ALT_DONE_M):
-            st.done = target
-            st.end_xy = f.end_point
-        return vz_d
 
     def _follow(self, target, m) -> None:
         """The follower's step (GD_RATE_HZ): the course, its estimates in the status, and
@@ -412,18 +426,3 @@ class Guidance:
                 self.z_d = m.z
         if not isinstance(target, FlyLeg):
             st.follow = DONE
-
-
-def position_hold(sp: Setpoint, cfg: GuidanceConfig, hold, m, speed_mps: float) -> None:
-    """Square-root controller towards the hold point -> a velocity setpoint in sp."""
-    hx, hy = hold[0], hold[1]
-    dx, dy = hx - m.x, hy - m.y
-    d = math.hypot(dx, dy)
-    if d > 1e-6:
-        v = min(cfg.pos_kp * d, math.sqrt(2.0 * cfg.accel_mps2 * d), speed_mps)
-        vx_d, vy_d = v * dx / d, v * dy / d
-    else:
-        vx_d = vy_d = 0.0
-    sp.horizontal = VELOCITY
-    sp.vx_mps = vx_d
-    sp.vy_mps = vy_d
