@@ -102,46 +102,17 @@ class Controller:
             self.reset()
             st.pwm = IDLE_PWM
             return IDLE_PWM
-        if self._kernel is not None:
-            pwm = self._compiled_step(sp, m, dt)
-            if pwm is not None:
-                return pwm
-        vel = self.velocity
-        theta, phi, psi = m.theta, m.phi, m.psi
-        hz = sp.horizontal
-        psi_d = sp.yaw_rad
-        if hz == COURSE:
-            ax, ay = vel.cruise_accel(dt, sp.speed_mps, sp.course_rad, m.vx, m.vy, psi, sp.accel_fwd_mps2)
-        elif hz == VELOCITY:
-            ax, ay = vel.hold_accel(sp.vx_mps, sp.vy_mps, m.vx, m.vy, psi)
-        else:                        # ATTITUDE: a pilot's lean angles (guidance/pilot.py)
-            ax, ay = sp.theta_d_rad, sp.phi_d_rad
-        tilt = hz == COURSE or hz == VELOCITY
-        theta_d, phi_d = vel.attitude_targets(ax, ay) if tilt else (ax, ay)
-        if sp.vertical:              # THRUST: STABILIZE's throttle stick
-            uz = self.manual_thrust(sp.throttle, theta, phi)
-        else:
-            uz = self.height.thrust(dt, sp.z_m, sp.vz_mps, m.z, m.vz, theta, phi)
-        # Eq. 15-17
-        u_th = self.pitch.torque(theta_d - theta, m.theta_rate)
-        u_ph = self.roll.torque(phi_d - phi, m.phi_rate)
-        u_ps = self.yaw.torque(wrap_pi(psi_d - psi), m.psi_rate)
-        st.theta_d, st.phi_d, st.psi_d, st.uz_N = theta_d, phi_d, psi_d, uz
-        st.pwm = self.mixer.mix(uz, u_th, u_ph, u_ps)
-        return st.pwm
-
-    def _compiled_step(self, sp, m, dt: float):
-        """The velocity loops' course loop, the attitude targets, the height loop, Eq.
-        15-17 and the mixer compiled (control/kernel.py): the same floats -> the PWM, or
-        None (NaN out: where the interpreted code raises, or meets a NaN) for the
-        interpreted path to run."""
-        st = self.status
-        vel = self.velocity
         kern = self._kernel
+        if kern is None:
+            return self._interpreted_step(sp, m, dt)
+        # the velocity loops' course loop, the attitude targets, the height loop, Eq.
+        # 15-17 and the mixer compiled (control/kernel.py): the same floats; NaN out
+        # (where the interpreted code raises, or meets a NaN) runs the interpreted path
+        vel = self.velocity
+        h = self.height
         theta, phi, psi = m.theta, m.phi, m.psi
         hz = sp.horizontal
         psi_d = sp.yaw_rad
-        h = self.height
         vx, vy = m.vx, m.vy
         if sp.vertical:          # (after the velocity loops in the interpreted order: a
             try:                 # raise here hands over, so that they run first)
@@ -168,13 +139,41 @@ class Controller:
                 ax, theta, m.theta_rate, ay, phi, m.phi_rate, psi_d, psi, m.psi_rate,
                 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, vel.u_int, vel.turn_sign)
         if pwm[0] != pwm[0]:
-            return None
+            return self._interpreted_step(sp, m, dt)
         h.z_int = zi
         vel.u_int = ui
         vel.turn_sign = ts
         st.theta_d, st.phi_d, st.psi_d, st.uz_N = theta_d, phi_d, psi_d, uz
         st.pwm = pwm
         return pwm
+
+    def _interpreted_step(self, sp, m, dt: float):
+        """The step by the classes themselves (the definitions the kernel reproduces):
+        without the kernel, or where it hands over."""
+        st = self.status
+        vel = self.velocity
+        theta, phi, psi = m.theta, m.phi, m.psi
+        hz = sp.horizontal
+        psi_d = sp.yaw_rad
+        if hz == COURSE:
+            ax, ay = vel.cruise_accel(dt, sp.speed_mps, sp.course_rad, m.vx, m.vy, psi, sp.accel_fwd_mps2)
+        elif hz == VELOCITY:
+            ax, ay = vel.hold_accel(sp.vx_mps, sp.vy_mps, m.vx, m.vy, psi)
+        else:                        # ATTITUDE: a pilot's lean angles (guidance/pilot.py)
+            ax, ay = sp.theta_d_rad, sp.phi_d_rad
+        tilt = hz == COURSE or hz == VELOCITY
+        theta_d, phi_d = vel.attitude_targets(ax, ay) if tilt else (ax, ay)
+        if sp.vertical:              # THRUST: STABILIZE's throttle stick
+            uz = self.manual_thrust(sp.throttle, theta, phi)
+        else:
+            uz = self.height.thrust(dt, sp.z_m, sp.vz_mps, m.z, m.vz, theta, phi)
+        # Eq. 15-17
+        u_th = self.pitch.torque(theta_d - theta, m.theta_rate)
+        u_ph = self.roll.torque(phi_d - phi, m.phi_rate)
+        u_ps = self.yaw.torque(wrap_pi(psi_d - psi), m.psi_rate)
+        st.theta_d, st.phi_d, st.psi_d, st.uz_N = theta_d, phi_d, psi_d, uz
+        st.pwm = self.mixer.mix(uz, u_th, u_ph, u_ps)
+        return st.pwm
 
     def manual_thrust(self, throttle: float, theta: float, phi: float) -> float:
         """STABILIZE's throttle stick (0..1) -> the collective uz (N): mid stick the
