@@ -7,8 +7,20 @@
     python -m pytest -q                # everything (what CI runs, on one core)
 """
 import os
+import sys
+from pathlib import Path
 
 import pytest
+
+# Bytecode, kept out of the source tree. With PYTHONDONTWRITEBYTECODE=1 (this machine and
+# many CI images set it) every xdist worker would compile the project and rewrite the
+# asserts of all 50 test modules again on every run: ~5 s of the fast tier's 30. The
+# caches go to .pytest_cache/pycache instead (pytest's own folder, which git ignores),
+# so the tree stays as clean as the setting asks. The processes the tests start keep
+# the setting as it is.
+if sys.dont_write_bytecode and not sys.pycache_prefix:
+    sys.pycache_prefix = str(Path(__file__).resolve().parent.parent / ".pytest_cache" / "pycache")
+    sys.dont_write_bytecode = False
 
 TIERS = ("fast", "flight", "process")
 

@@ -29,7 +29,7 @@ def test_the_import_contracts_hold():
     assert "0 broken" in r.stdout
 
 
-@pytest.mark.parametrize("module, line, contract", [
+FORBIDDEN = [
     ("autopilot/control/mixer.py", "import socket", "the core imports no pymavlink, no sockets"),
     ("autopilot/guidance/laws.py", "import uqh_sitl.model.plant", "the autopilot never imports the simulator"),
     ("autopilot/common/geometry.py", "from autopilot.mavlink import items", "autopilot.common imports nothing else"),
@@ -42,19 +42,57 @@ def test_the_import_contracts_hold():
     ("uqh_sitl/missions/generate.py", "from autopilot.guidance.laws import LAW_NAMES", "the simulator imports no stage"),
     ("uqh_sitl/cli.py", "from autopilot.compose import make_params", "only uqh_sitl.runner.run composes"),
     ("autopilot/endpoint/process.py", "from autopilot import compose", "only uqh_sitl.runner.run composes"),
-])
-def test_a_forbidden_import_breaks_its_contract(tmp_path, module, line, contract):
-    for d in ("autopilot", "uqh_sitl", "groundstation"):
-        shutil.copytree(ROOT / d, tmp_path / d, ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
-    f = tmp_path / module
-    f.write_text(f"{line}  # a deliberate violation\n" + f.read_text())
-    r = lint(tmp_path)
+]
+# One copy of the tree per round instead of one per case (each lint is a process of ~0.25 s):
+# a round holds at most one violation per contract, and a case passes only when its own
+# importer is named under its contract's heading, so no case can pass on another's line.
+ROUND = [sum(c[2] == case[2] for c in FORBIDDEN[:i]) for i, case in enumerate(FORBIDDEN)]
+
+
+def broken_sections(report: str) -> dict:
+    """The 'Broken contracts' part of import-linter's report: {contract name: its text}."""
+    lines = report.split("Broken contracts", 1)[-1].splitlines()
+    out, name = {}, None
+    for i, ln in enumerate(lines):
+        if ln.strip() and i + 1 < len(lines) and set(lines[i + 1].strip()) == {"-"} \
+                and len(lines[i + 1].strip()) == len(ln.strip()):
+            name = ln.strip()
+            out[name] = ""
+        elif name is not None:
+            out[name] += ln + "\n"
+    return out
+
+
+@pytest.fixture(scope="module")
+def lint_round(tmp_path_factory):
+    done = {}
+
+    def run(r: int):
+        if r not in done:
+            root = tmp_path_factory.mktemp(f"forbidden-round-{r}")
+            for d in ("autopilot", "uqh_sitl", "groundstation"):
+                shutil.copytree(ROOT / d, root / d, ignore=shutil.ignore_patterns("__pycache__"))
+            shutil.copy(ROOT / "pyproject.toml", root / "pyproject.toml")
+            for (module, line, _), rr in zip(FORBIDDEN, ROUND):
+                if rr == r:
+                    f = root / module
+                    f.write_text(f"{line}  # a deliberate violation\n" + f.read_text())
+            done[r] = lint(root)
+        return done[r]
+    return run
+
+
+@pytest.mark.parametrize("case", range(len(FORBIDDEN)), ids=[f"{m}-{ln}" for m, ln, _ in FORBIDDEN])
+def test_a_forbidden_import_breaks_its_contract(lint_round, case):
+    module, line, contract = FORBIDDEN[case]
+    r = lint_round(ROUND[case])
     assert r.returncode != 0
     names = [c["name"] for c in tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"]]
     (name,) = [n for n in names if contract in n]
     text = " ".join(r.stdout.split())          # the report may wrap long names
     assert f"{name} BROKEN" in text, r.stdout[-3000:]
+    importer = module[:-3].replace("/", ".")
+    assert f"{importer} ->" in broken_sections(r.stdout)[name], r.stdout[-3000:]
 
 
 # -- the size limits in all of autopilot/, the state limits inside autopilot/navigation (issue 14) --

@@ -1,6 +1,7 @@
 """The judge of issue 13 (uqh_sitl/evaluation/judge.py) on synthetic trajectories: ground contacts
 seen from the trajectory whatever the run says, waypoint altitudes, per-leg speed, tilt,
 the per-leg kinematic reference, closed passages; and the harder mission family."""
+import functools
 import math
 from types import SimpleNamespace
 
@@ -265,12 +266,15 @@ def test_passages_narrower_than_avd_gap_are_closed_in_the_reference():
 
 # ------------------------------------------------------------------ the harder family
 
-HARD = [generate_mission(s, family="hard") for s in range(20)]
+@functools.cache
+def hard_missions():
+    """20 missions of the hard family (1 s of generation: made when a test asks, once)."""
+    return [generate_mission(s, family="hard") for s in range(20)]
 
 
 def test_hard_family_ranges():
     n_wp, alts, steps, speeds, turns, walls, near = set(), [], [], [], [], 0, 0
-    for scn, info in HARD:
+    for scn, info in hard_missions():
         n_wp.add(len(scn.path))
         a = [scn.waypoint_alt(i) for i in range(len(scn.path))]
         alts += a
@@ -294,13 +298,13 @@ def test_hard_family_ranges():
     assert max(np.abs(steps)) <= 25 and max(np.abs(steps)) > 15 and 0.0 in steps
     assert min(speeds) >= 3 and max(speeds) <= 15 and max(speeds) - min(speeds) > 8
     assert max(turns) == pytest.approx(180.0) and walls >= 20 and near >= 20
-    gaps = [g for _, info in HARD for g in info.passage_gaps_m]
+    gaps = [g for _, info in hard_missions() for g in info.passage_gaps_m]
     assert gaps and all(2.0 <= g <= 3.25 or 5.0 <= g <= 10.0 for g in gaps)
     assert min(gaps) < AVD_GAP_M < max(gaps)            # closed and open passages both drawn
 
 
 def test_hard_family_solvable_valid_and_same_geometry_in_both_variants():
-    for (scn, info), s in zip(HARD, range(20)):
+    for (scn, info), s in zip(hard_missions(), range(20)):
         if s < 6:          # the generator checked them all; the visibility graph is slow
             ref = reference_route(scn, MARGIN_M, Zones(scn.obstacles, MARGIN_M, AVD_GAP_M))
             assert ref.route is not None and ref.length_m == pytest.approx(info.ref_length_m)
@@ -313,7 +317,7 @@ def test_hard_family_solvable_valid_and_same_geometry_in_both_variants():
                 (scn.path, scn.path_alt, scn.path_speed, scn.obstacles)
             assert nz.noise and not scn.noise and scn.gust_std == 0.0
             assert math.hypot(*scn.wind_mean) <= 3.0 and math.hypot(*nz.wind_mean) <= 5.0
-    assert max(math.hypot(*scn.wind_mean) for scn, _ in HARD) > 1.5
+    assert max(math.hypot(*scn.wind_mean) for scn, _ in hard_missions()) > 1.5
     assert judge_bounds("hard")["max_length_ratio"] == 1.35 and judge_bounds("hard")["max_time_ratio"] == 1.5
     with pytest.raises(ValueError, match="family"):
         generate_mission(0, family="hardest")

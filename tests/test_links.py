@@ -102,7 +102,7 @@ def test_every_peer_sees_contiguous_sequence_numbers():
             else:
                 link.send(mav.MAVLink_command_ack_message(1, 0, 0, 0, 0, 0), addrs[i % 2])
         for s in peers:
-            s.settimeout(0.3)
+            s.settimeout(0.1)       # loopback: what was sent is in the buffer already
             r = MavWire(255, 1)
             seqs = []
             while True:
@@ -168,7 +168,8 @@ def test_tcpin_serves_several_clients_each_with_its_own_stream():
         srv.close()
 
 
-def test_tcp_client_finds_a_server_that_starts_later_and_reconnects():
+def test_tcp_client_finds_a_server_that_starts_later_and_reconnects(monkeypatch):
+    monkeypatch.setattr(L, "RECONNECT_S", 0.1)     # the retries, not their 1 s period, are tested
     probe = socket.socket()
     probe.bind(("127.0.0.1", 0))
     port = probe.getsockname()[1]
