@@ -268,13 +268,15 @@ def test_client_that_stops_mid_upload_keeps_the_old_mission(tmp_path):
         end = time.monotonic() + 12
         ack = None
         while time.monotonic() < end and ack is None:
-            m = recv(c, ["MISSION_REQUEST_INT", "MISSION_ACK"], 2)
+            m = recv(c, ["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], 2)
             if m is not None and m.get_type() == "MISSION_ACK":
                 ack = m
             elif m is not None:
-                reqs.append(m.seq)
-        # the request for item 2, then its re-requests, until the cancel 9 s later
-        assert set(reqs) == {2} and 25 <= len(reqs) <= 37, reqs
+                reqs.append((m.seq, m.get_type()))
+        # the request for item 2, then its re-requests (legacy every other one, as
+        # ArduPilot asks), until the cancel 9 s later
+        assert {q for q, _ in reqs} == {2} and 25 <= len(reqs) <= 37, reqs
+        assert abs(sum(k == "MISSION_REQUEST" for _, k in reqs) - len(reqs) / 2) <= 1, reqs
         assert ack is not None and ack.type == mav.MAV_MISSION_OPERATION_CANCELLED
         assert 8.5 < time.monotonic() - t_stop < 11
         assert commands_of(download_raw(c)) == commands_of(MISSION_ITEMS)

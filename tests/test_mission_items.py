@@ -11,7 +11,7 @@ from tools.examples import n_examples
 
 from autopilot.common.frames import GeoOrigin
 from autopilot.common.mission import (CONDITION_DELAY, DO_CHANGE_SPEED, DO_JUMP, DO_SET_ROI_LOCATION,
-                                      NAV_LAND, NAV_TAKEOFF, NAV_WAYPOINT, MissionItem)
+                                      NAV_LAND, NAV_TAKEOFF, NAV_WAYPOINT, MissionItem, yaw_is_relative)
 from autopilot.mavlink.dialect import mav
 from autopilot.mavlink.items import (FENCE, INT32_MAX, MISSION, MISSION_COMMANDS, RALLY, RALLY_POINT, Item,
                                      home_item, mission_item_to_enu, mission_to_enu, rally_items, rally_to_enu,
@@ -73,8 +73,16 @@ def test_valid_corner_cases_are_accepted():
           Item(7, 3, NAV_WAYPOINT, z=10.0),                                 # lat = lon = 0: "here"
           Item(8, 2, mav.MAV_CMD_CONDITION_YAW, 640, 30, 1, 0),             # > 360: ArduPilot wraps it
           Item(9, 2, mav.MAV_CMD_CONDITION_YAW, -90, 0, 0, 0),
-          Item(10, 2, mav.MAV_CMD_CONDITION_YAW, 720, 0, -1, 1)]
+          Item(10, 2, mav.MAV_CMD_CONDITION_YAW, 720, 0, -1, 1),
+          Item(11, 3, mav.MAV_CMD_CONDITION_YAW, 2, 22, 1, 3)]              # dronekit's suite: param4 3
     assert validate_mission([H] + ok) == (mav.MAV_MISSION_ACCEPTED, "")
+
+
+def test_condition_yaw_s_relative_flag_is_read_as_arducopter_s_byte():
+    assert [yaw_is_relative(v) for v in (0, 0.5, 1, 3, 255, -1, 1.5, math.nan)] == \
+        [False, False, True, True, True, True, True, False]
+    assert validate_mission([H, Item(1, 2, mav.MAV_CMD_CONDITION_YAW, 90, 0, 1, math.inf)])[0] == \
+        mav.MAV_MISSION_INVALID_PARAM4
 
 
 def test_conversion_to_enu_frames_and_jump_targets():

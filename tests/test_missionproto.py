@@ -179,10 +179,12 @@ def test_silent_ground_station_the_vehicle_gives_up_and_keeps_the_old_items():
     while t < GIVE_UP_S + 1:
         t += 0.01
         sent += [m for _, m in srv.tick(t)]
-    reqs = [m for m in sent if m.get_type() == "MISSION_REQUEST_INT"]
+    reqs = [m for m in sent if m.get_type() in ("MISSION_REQUEST_INT", "MISSION_REQUEST")]
     acks = [m for m in sent if m.get_type() == "MISSION_ACK"]
     # re-requested every 250 ms, then cancelled after 5 default timeouts without an item
     assert abs(len(reqs) - (GIVE_UP_S / ITEM_TIMEOUT_S - 1)) <= 1 and all(r.seq == 0 for r in reqs)
+    # the re-sends alternate legacy / INT, the first re-send legacy (ArduPilot's request)
+    assert [r.get_type() for r in reqs[:4]] == ["MISSION_REQUEST", "MISSION_REQUEST_INT"] * 2
     assert len(acks) == 1 and acks[0].type == mav.MAV_MISSION_OPERATION_CANCELLED
     assert store.items[MISSION] == old and srv.rx == {} and "timed out" in srv.events[-1]
 
@@ -433,7 +435,7 @@ def test_any_loss_pattern_ends_and_never_mixes_old_and_new(seed, n, drop_up, dro
         srv.handle = handle
     t = run_transfer(srv, up, net, t_max=(n + 3) * 4 * GIVE_UP_S, linger=GIVE_UP_S + 1)
     assert up.done
-    tol = 2000 if legacy else 0
+    tol = 0          # the uploader answers a legacy request with MISSION_ITEM_INT too
     if up.result == ACCEPTED:
         assert same(store.items[MISSION], new, tol)
     else:
@@ -443,3 +445,34 @@ def test_any_loss_pattern_ends_and_never_mixes_old_and_new(seed, n, drop_up, dro
     run_transfer(srv, d, LossyChannel(rng, dup=dup, reorder=reorder, drop_up=drop_up, drop_down=drop_down),
                  t_max=(len(store.items[MISSION]) + 3) * 4 * GIVE_UP_S)
     assert d.done and (d.result != ACCEPTED or same(d.items, store.items[MISSION]))
+
+
+@pytest.mark.parametrize("answers", ["MISSION_REQUEST", "MISSION_REQUEST_INT"])
+def test_a_client_that_answers_one_kind_of_request_only_uploads_every_item(answers):
+    """dronekit answers only the legacy MISSION_REQUEST (what ArduPilot sends); a script
+    may read only MISSION_REQUEST_INT. Both upload, over a clean link: the legacy-only
+    client gets each item asked for again after the 250 ms item timeout."""
+    store = Store()
+    srv = MissionServer(store)
+    new = make_items(8)
+    wire, gcs = MavWire(255, 190), MavWire(1, 1)
+
+    def to_vehicle(m, now):
+        return srv.handle(wire.parse(wire.pack(m))[0], "gcs", now)
+    out = to_vehicle(mav.MAVLink_mission_count_message(1, 1, len(new), 0), 0.0)
+    t, done = 0.0, None
+    while t < 10.0 and done is None:
+        for _, m in out:
+            m = gcs.parse(gcs.pack(m))[0]
+            if m.get_type() == "MISSION_ACK":
+                done = (m.type, t)
+            elif m.get_type() == answers:
+                out = to_vehicle(new[m.seq].to_msg(1, 1, legacy=answers == "MISSION_REQUEST"), t)
+                break
+        else:
+            t = round(t + 0.01, 6)
+            out = srv.tick(t)
+    assert done is not None and done[0] == ACCEPTED
+    assert same(store.items[MISSION], new, 2000)
+    per_item = ITEM_TIMEOUT_S if answers == "MISSION_REQUEST" else 0.0
+    assert done[1] == pytest.approx(per_item * len(new), abs=0.011 * len(new))

@@ -64,6 +64,13 @@ def is_condition_command(command: int) -> bool:
     return NAV_LAST < command <= CONDITION_LAST
 
 
+def yaw_is_relative(param4: float) -> bool:
+    """CONDITION_YAW's param4 as ArduPilot reads it: AP_Mission stores it as an unsigned
+    byte, so any value that truncates to non-zero (3, 1.5, -1) means relative, 0 or
+    0.5 (and NaN, "not given") absolute (docs/contract.md §4.5)."""
+    return math.isfinite(param4) and abs(param4) >= 1.0
+
+
 def command_name(command: int) -> str:
     return COMMAND_NAMES.get(command, f"cmd {command}")
 

@@ -263,7 +263,7 @@ def validate_mission_item(it: Item, n_items: int, home_amsl_m: float | None = No
             return mav.MAV_MISSION_INVALID_PARAM2, f"item {it.seq}: yaw rate {p2}"
         if _bad(p3, lambda v: -1 <= v <= 1):
             return mav.MAV_MISSION_INVALID_PARAM3, f"item {it.seq}: yaw direction {p3}"
-        if _bad(p4, lambda v: v in (0, 1)):
+        if _bad(p4, math.isfinite):             # any other value: relative if it truncates to non-zero
             return mav.MAV_MISSION_INVALID_PARAM4, f"item {it.seq}: relative flag {p4}"
     elif c == DO_JUMP:
         if math.isnan(p1) or not (1 <= p1 < n_items and float(p1).is_integer()):

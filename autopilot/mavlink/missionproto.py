@@ -9,7 +9,9 @@ transfer survives a lossy link (tests/test_missionproto.py drives both ends thro
 seeded channel that drops, duplicates and reorders):
 
 - whoever waits for a mission item, or for the answer to an item, re-sends its
-  request after 250 ms: the vehicle its MISSION_REQUEST_INT during an upload, the
+  request after 250 ms: the vehicle its MISSION_REQUEST_INT during an upload (every
+  other re-send the legacy MISSION_REQUEST that ArduPilot sends, for clients that
+  answer only that one; `_Receive.request`), the
   ground station its MISSION_REQUEST_LIST / MISSION_REQUEST_INT during a download and
   its last item while it waits for the final MISSION_ACK. These messages change
   nothing on the other side, so a duplicate costs one answer;
@@ -72,12 +74,27 @@ class _Receive:
         self.asked = now          # last request sent
         self.opened_by = opened_by
         self.requests = 0
+        self.asks = 0             # requests for the item now expected (0: none yet)
 
     def request(self, now):
+        """The request for the next item: MISSION_REQUEST_INT, as the spec asks; its
+        re-sends alternate with the legacy MISSION_REQUEST that ArduPilot always sends,
+        since clients written for ArduPilot (dronekit) answer that one only (they get
+        each item 250 ms later). No switch for good: a client that reads only
+        MISSION_REQUEST_INT still gets one every 500 ms."""
         self.asked = now
         self.requests += 1
+        self.asks += 1
+        if self.asks % 2 == 0:
+            return mav.MAVLink_mission_request_message(self.sysid, self.compid, len(self.items),
+                                                       self.mission_type)
         return mav.MAVLink_mission_request_int_message(self.sysid, self.compid, len(self.items),
                                                        self.mission_type)
+
+    def accepted(self, now):
+        """The expected item arrived: the next one has not been asked for yet."""
+        self.progress = now
+        self.asks = 0
 
 
 class MissionServer:
@@ -186,7 +203,7 @@ class MissionServer:
                 self.done[mt] = (peer, m.seq + 1, res, r.opened_by, now)
                 return [(peer, ack(r.sysid, r.compid, res, mt))]
         r.items.append(it)
-        r.progress = now
+        r.accepted(now)
         if len(r.items) < r.count:
             return [(peer, r.request(now))]
         del self.rx[mt]
@@ -308,13 +325,15 @@ class Uploader(_Client):
             progress = seq != self._asked       # a vehicle stuck on one item is no progress
             self._asked = seq
             self._highest = max(self._highest, seq)
-            legacy = t == "MISSION_REQUEST"
-            answer = self.items[seq].to_msg(self.ts, self.tc, legacy=legacy)
+            # MISSION_ITEM_INT (1e-7 degrees) whichever request came, as MAVSDK and MAVProxy
+            # answer ArduPilot's legacy MISSION_REQUEST: a legacy MISSION_ITEM's float32
+            # degrees would move a point by up to ~1 m
+            answer = self.items[seq].to_msg(self.ts, self.tc)
             # what a re-send repeats is the furthest item asked for, not a late copy of an
             # older request; the last one is re-sent at the item timeout: only that can
             # bring back a lost final ACK
             last = self._highest == len(self.items) - 1
-            self._send([self.items[self._highest].to_msg(self.ts, self.tc, legacy=legacy)], now,
+            self._send([self.items[self._highest].to_msg(self.ts, self.tc)], now,
                        ITEM_TIMEOUT_S if last else TIMEOUT_S, progress=progress)
             return [answer]
         if t == "MISSION_ACK":

@@ -32,7 +32,7 @@ from ..common.modes import Mode
 from ..common.mission import (CONDITION_DELAY, CONDITION_DISTANCE, CONDITION_YAW, DO_CHANGE_SPEED,
                               DO_FENCE_ENABLE, DO_JUMP, DO_LAND_START, DO_SET_HOME, DO_SET_ROI,
                               DO_SET_ROI_LOCATION, DO_SET_ROI_NONE, MissionItem, command_name,
-                              is_condition_command, is_nav_command)
+                              is_condition_command, is_nav_command, yaw_is_relative)
 
 MAX_JUMPS = 64          # AP_Mission: jumps followed in one search before giving up
 MAX_STEPS = 256         # NAV commands completed at once in one step (a jump loop of them)
@@ -298,7 +298,7 @@ def _cond_distance(ctx, seq, it):
 
 def _cond_yaw_start(ctx, seq, it):
     ctx.condition_yaw(it.param1 if math.isfinite(it.param1) else 0.0, it.param2, it.param3 if math.isfinite(it.param3) else 0,
-                      it.param4 == 1)
+                      yaw_is_relative(it.param4))
 
 
 def _cond_yaw(ctx, seq, it):
