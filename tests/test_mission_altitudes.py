@@ -122,8 +122,11 @@ def test_a_waypoint_at_0_keeps_the_previous_destinations_altitude_and_0_0_keeps_
     complete_leg(nav, 1.0)
     assert (nav.target.x1_m, nav.target.y1_m, nav.target.z_m) == (40.0, 40.0, 18.0)    # not 0, not 12
     complete_leg(nav, 2.0)
-    assert (nav.target.x1_m, nav.target.y1_m, nav.target.z_m) == (0.0, 40.0, 18.0)     # a spline too
-    complete_leg(nav, 3.0)
+    assert nav.seq.curve[0][-1] == (0.0, 40.0, 18.0)              # a spline too (its chords' end)
+    t = 2.0
+    while nav.seq.index == 2:                                     # its chords
+        t += 0.1
+        complete_leg(nav, t)
     assert nav.seq.index == 3                                     # lat/lon 0: the last leg's end
     assert (nav.target.x1_m, nav.target.y1_m, nav.target.z_m) == (0.0, 40.0, 25.0)
     complete_leg(nav, 4.0)

@@ -19,6 +19,7 @@ NAV_LOITER_TIME = 19
 NAV_RETURN_TO_LAUNCH = 20
 NAV_LAND = 21
 NAV_TAKEOFF = 22
+NAV_ARC_WAYPOINT = 36        # ArduCopter 4.7: an arc from the previous point to this one
 NAV_SPLINE_WAYPOINT = 82
 NAV_DELAY = 93
 NAV_LAST = 95                 # MAV_CMD_NAV_LAST: ids up to it are NAV commands (AP_Mission)
@@ -37,7 +38,9 @@ DO_FENCE_ENABLE = 207
 
 # what the sequencer flies; every other command is stored, served back and skipped
 NAV_COMMANDS = {NAV_WAYPOINT, NAV_LOITER_TIME, NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF,
-                NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_DELAY, NAV_SPLINE_WAYPOINT}
+                NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_DELAY, NAV_SPLINE_WAYPOINT, NAV_ARC_WAYPOINT}
+# the NAV commands flown as one leg to a point, joined without a stop (a waypoint's corner)
+PATH_COMMANDS = (NAV_WAYPOINT, NAV_SPLINE_WAYPOINT, NAV_ARC_WAYPOINT)
 SUPPORTED_COMMANDS = NAV_COMMANDS | {DO_CHANGE_SPEED, DO_JUMP, DO_SET_HOME, DO_LAND_START,
                                      DO_SET_ROI_LOCATION, DO_SET_ROI_NONE, DO_SET_ROI, DO_FENCE_ENABLE,
                                      CONDITION_DELAY, CONDITION_DISTANCE, CONDITION_YAW}
@@ -46,7 +49,7 @@ SUPPORTED_COMMANDS = NAV_COMMANDS | {DO_CHANGE_SPEED, DO_JUMP, DO_SET_HOME, DO_L
 COMMAND_NAMES = {
     NAV_WAYPOINT: "WP", NAV_LOITER_UNLIM: "LoitUnlim", NAV_LOITER_TURNS: "LoitTurns",
     NAV_LOITER_TIME: "LoitTime", NAV_RETURN_TO_LAUNCH: "RTL", NAV_LAND: "Land",
-    NAV_TAKEOFF: "Takeoff", NAV_SPLINE_WAYPOINT: "SplineWP", NAV_DELAY: "Delay",
+    NAV_TAKEOFF: "Takeoff", NAV_SPLINE_WAYPOINT: "SplineWP", NAV_ARC_WAYPOINT: "ArcWP", NAV_DELAY: "Delay",
     CONDITION_DELAY: "CondDelay", CONDITION_DISTANCE: "CondDist", CONDITION_YAW: "CondYaw",
     DO_JUMP: "Jump", DO_CHANGE_SPEED: "ChangeSpeed", DO_SET_HOME: "SetHome",
     DO_LAND_START: "LandStart", DO_SET_ROI_LOCATION: "SetROI", DO_SET_ROI_NONE: "ROINone",

@@ -28,7 +28,9 @@ from ..common.mission import (CONDITION_DELAY, CONDITION_DISTANCE, CONDITION_YAW
                               DO_FENCE_ENABLE, DO_JUMP, DO_LAND_START, DO_SET_HOME, DO_SET_ROI,
                               DO_SET_ROI_LOCATION, NAV_DELAY, NAV_LAND, NAV_LOITER_TIME, NAV_LOITER_TURNS,
                               NAV_LOITER_UNLIM, NAV_RETURN_TO_LAUNCH, NAV_SPLINE_WAYPOINT, NAV_TAKEOFF,
-                              NAV_WAYPOINT, SUPPORTED_COMMANDS, MissionItem, RallyPoint)  # noqa: F401
+                              NAV_WAYPOINT, NAV_ARC_WAYPOINT, SUPPORTED_COMMANDS, MissionItem,  # noqa: F401
+                              RallyPoint)
+from ..common.curves import ARC_MAX_DEG
 
 MISSION, FENCE = mav.MAV_MISSION_TYPE_MISSION, mav.MAV_MISSION_TYPE_FENCE
 RALLY = mav.MAV_MISSION_TYPE_RALLY
@@ -54,11 +56,12 @@ RALLY_POINT = 5100
 # AP_Mission::stored_in_location, plus DO_SET_ROI_LOCATION: x, y, z are a location
 LOCATION_COMMANDS = {NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME, NAV_LAND,
                      NAV_TAKEOFF, 30, 31, NAV_SPLINE_WAYPOINT, 92, DO_SET_HOME, DO_LAND_START, 191,
-                     DO_SET_ROI, DO_SET_ROI_LOCATION, 84, 85, 94}
+                     DO_SET_ROI, DO_SET_ROI_LOCATION, 84, 85, 94, NAV_ARC_WAYPOINT}
 # NAV commands whose altitude 0 means "keep" (ArduCopter's ModeAuto: loc_from_cmd's
 # default_loc for waypoints and splines, the current altitude for loiters and circles):
 # converted to the core's NaN, resolved by the sequencer when the item starts
-KEEP_ALT_COMMANDS = {NAV_WAYPOINT, NAV_SPLINE_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_LOITER_TURNS}
+KEEP_ALT_COMMANDS = {NAV_WAYPOINT, NAV_SPLINE_WAYPOINT, NAV_ARC_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME,
+                     NAV_LOITER_TURNS}
 # NAV commands whose altitude is a destination the vehicle flies to: never below the ground
 FLOWN_ALT_COMMANDS = KEEP_ALT_COMMANDS | {NAV_TAKEOFF}
 ALT_ZERO_M = 0.01       # AP_Mission stores whole centimetres: less than 1 cm is altitude 0
@@ -184,6 +187,26 @@ _PARAM_ERR = (mav.MAV_MISSION_INVALID_PARAM1, mav.MAV_MISSION_INVALID_PARAM2,
               mav.MAV_MISSION_INVALID_PARAM3, mav.MAV_MISSION_INVALID_PARAM4)
 
 
+def _condition_yaw_error(it: Item) -> tuple[int, str] | None:
+    """CONDITION_YAW's parameters: any finite angle (AP_Mission stores it unchecked and
+    ArduCopter's set_fixed_yaw wraps it: 640 deg absolute is heading 280)."""
+    p1, p2, p3, p4 = it.param1, it.param2, it.param3, it.param4
+    if _bad(p1, math.isfinite):
+        return mav.MAV_MISSION_INVALID_PARAM1, f"item {it.seq}: yaw angle {p1}"
+    if _bad(p2, lambda v: v >= 0):
+        return mav.MAV_MISSION_INVALID_PARAM2, f"item {it.seq}: yaw rate {p2}"
+    if _bad(p3, lambda v: -1 <= v <= 1):
+        return mav.MAV_MISSION_INVALID_PARAM3, f"item {it.seq}: yaw direction {p3}"
+    if _bad(p4, lambda v: v in (0, 1)):
+        return mav.MAV_MISSION_INVALID_PARAM4, f"item {it.seq}: relative flag {p4}"
+    return None
+
+
+def _arc_angle_ok(v: float) -> bool:
+    """NAV_ARC_WAYPOINT's param1: an arc of at most a full turn either way (docs/contract.md §4.5)."""
+    return abs(v) <= ARC_MAX_DEG
+
+
 def _bad(v: float, ok) -> bool:
     """A parameter given (not NaN) and not acceptable."""
     return not math.isnan(v) and not ok(v)
@@ -246,6 +269,8 @@ def validate_mission_item(it: Item, n_items: int, home_amsl_m: float | None = No
             return mav.MAV_MISSION_INVALID_PARAM1, f"item {it.seq}: hold time {p1}"
         if c == NAV_WAYPOINT and _bad(p2, lambda v: v >= 0):
             return mav.MAV_MISSION_INVALID_PARAM2, f"item {it.seq}: acceptance radius {p2}"
+    elif c == NAV_ARC_WAYPOINT and _bad(p1, _arc_angle_ok):
+        return mav.MAV_MISSION_INVALID_PARAM1, f"item {it.seq}: arc angle {p1} (-360..360 deg)"
     elif c == NAV_LOITER_TIME and _bad(p1, lambda v: 0 <= v <= 65535):
         return mav.MAV_MISSION_INVALID_PARAM1, f"item {it.seq}: loiter time {p1}"
     elif c == NAV_LOITER_TURNS and _bad(p1, lambda v: 0 <= v <= 255):
@@ -254,17 +279,8 @@ def validate_mission_item(it: Item, n_items: int, home_amsl_m: float | None = No
         return mav.MAV_MISSION_INVALID_PARAM1, f"item {it.seq}: delay {p1}"
     elif c in (CONDITION_DELAY, CONDITION_DISTANCE) and _bad(p1, lambda v: v >= 0):
         return mav.MAV_MISSION_INVALID_PARAM1, f"item {it.seq}: {'delay' if c == CONDITION_DELAY else 'distance'} {p1}"
-    elif c == CONDITION_YAW:
-        # any finite angle: AP_Mission stores it unchecked and ArduCopter's set_fixed_yaw
-        # wraps it (640 deg absolute is heading 280)
-        if _bad(p1, math.isfinite):
-            return mav.MAV_MISSION_INVALID_PARAM1, f"item {it.seq}: yaw angle {p1}"
-        if _bad(p2, lambda v: v >= 0):
-            return mav.MAV_MISSION_INVALID_PARAM2, f"item {it.seq}: yaw rate {p2}"
-        if _bad(p3, lambda v: -1 <= v <= 1):
-            return mav.MAV_MISSION_INVALID_PARAM3, f"item {it.seq}: yaw direction {p3}"
-        if _bad(p4, lambda v: v in (0, 1)):
-            return mav.MAV_MISSION_INVALID_PARAM4, f"item {it.seq}: relative flag {p4}"
+    elif c == CONDITION_YAW and _condition_yaw_error(it):
+        return _condition_yaw_error(it)
     elif c == DO_JUMP:
         if math.isnan(p1) or not (1 <= p1 < n_items and float(p1).is_integer()):
             return mav.MAV_MISSION_INVALID_PARAM1, f"item {it.seq}: jump target {p1} (1..{n_items - 1})"

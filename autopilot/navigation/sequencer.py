@@ -55,6 +55,8 @@ class MissionSequencer:
         self.cond_until_t = None
         self.jumps: dict[int, int] = {}   # DO_JUMP index -> times run
         self.circle = None         # LOITER_TURNS: [(x, y)] chord points, next index
+        self.curve = None          # a spline's or arc's chords: [[(x, y, z)], the chord flown]
+        self.exit_vec = None       # the last path leg's end tangent (ENU m) when flown on without a stop
         self.orphan = False        # the command in flight is no longer in the list
         self.dest_alt = None       # the last NAV destination's altitude: what altitude 0 keeps
 
@@ -73,6 +75,7 @@ class MissionSequencer:
         self.prev_wp = None
         self.pending = []
         self.circle = None
+        self.curve = None
 
     # -- running -------------------------------------------------------------------------
     def start(self, ctx, index: int, restart: bool = False) -> None:
@@ -227,6 +230,25 @@ class MissionSequencer:
             else:
                 self.run_do(ctx, i)
             self.pending.pop(0)
+
+    def next_nav_cmd(self, i: int):
+        """The NAV command that will follow item i (AP_Mission::get_next_nav_cmd): jumps
+        followed while they have repeats left, their counts not moved; None at the end."""
+        j, jumps = i + 1, MAX_JUMPS
+        while 0 <= j < len(self.items) and jumps > 0:
+            it = self.items[j]
+            if it.command == DO_JUMP:
+                jumps -= 1
+                target = int(it.param1) if math.isfinite(it.param1) else -1
+                repeat = it.param2 if math.isfinite(it.param2) else 0
+                if not 0 <= target < len(self.items):
+                    return None
+                j = target if repeat < 0 or self.jumps.get(j, 0) < repeat else j + 1
+                continue
+            if is_nav_command(it.command) and it.command in self.nav_commands:
+                return j
+            j += 1
+        return None
 
     def next_nav(self, i: int):
         """The index of the first NAV command after item i (not following jumps), or None."""

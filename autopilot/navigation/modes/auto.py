@@ -4,6 +4,9 @@ this module owns what each NAV command does: its `start` (what to fly; True: now
 flight) and its `verify` (is it done?), ModeAuto's *_start / verify_* functions, each
 given the NavContext, the sequencer and the item. A command's stage is an AutoStage.
 
+Splines and arcs (docs/contract.md §4.5 "Splines and arcs") are flown as chords of
+ArduCopter's curves (autopilot/common/curves.py), one leg each, without a stop.
+
 A new NAV command: its start and verify functions here, registered in NAV_COMMANDS,
 and its validation in autopilot/mavlink/items.py.
 """
@@ -16,9 +19,10 @@ from ...common.events import ItemReached, ItemStarted, Severity, StatusText
 from ...common.geometry import Leg
 from ...common.messages import FlyLeg
 from ...common.modes import Mode
-from ...common.mission import (DO_CHANGE_SPEED, NAV_DELAY, NAV_LAND, NAV_LOITER_TIME, NAV_LOITER_TURNS,
-                               NAV_LOITER_UNLIM, NAV_RETURN_TO_LAUNCH, NAV_SPLINE_WAYPOINT, NAV_TAKEOFF,
-                               NAV_WAYPOINT, command_name, is_condition_command)
+from ...common.curves import arc_exit_vector, arc_points, spline_points
+from ...common.mission import (DO_CHANGE_SPEED, NAV_ARC_WAYPOINT, NAV_DELAY, NAV_LAND, NAV_LOITER_TIME,
+                               NAV_LOITER_TURNS, NAV_LOITER_UNLIM, NAV_RETURN_TO_LAUNCH, NAV_SPLINE_WAYPOINT,
+                               NAV_TAKEOFF, NAV_WAYPOINT, PATH_COMMANDS, command_name, is_condition_command)
 from ..context import NavContext
 from . import rtl
 from .base import FlightMode, NoSubState
@@ -29,7 +33,8 @@ CIRCLE_CHORDS = 12      # LOITER_TURNS: the circle flown as this many legs per t
 class AutoStage(enum.Enum):
     """The stage of the NAV command in flight (None before its first)."""
     TAKEOFF = "takeoff"     # a mission started on the ground with a waypoint: its take-off
-    LEG = "leg"             # flying to a waypoint
+    LEG = "leg"             # flying to a waypoint (a curve's last chord)
+    CURVE = "curve"         # on a spline's or arc's chords before its last
     HOLD = "hold"           # at a waypoint, its hold time (param1)
     APPROACH = "approach"   # flying to a loiter's, circle's or landing's position
     WAIT = "wait"           # loitering there
@@ -152,6 +157,7 @@ def _start_waypoint(ctx, seq, it, i):
         seq.dest_alt = alt if alt > 1 else ctx.cfg.takeoff_alt_m
         ctx.take_off(seq.dest_alt)
         return True
+    origin = _origin3(ctx, seq)
     alt = _alt(ctx, seq, it, keep_dest=True)
     if it.has_position:
         wx, wy = it.x, it.y
@@ -161,9 +167,10 @@ def _start_waypoint(ctx, seq, it, i):
     if join and seq.prev_wp is None:
         # the first leg after a take-off: join the leg ahead (docs/contract.md §5). When
         # the vehicle is already past this waypoint along the next leg, the waypoint
-        # counts as passed and the next leg is flown from it, without flying back.
+        # counts as passed and the next leg is flown from it, without flying back (a
+        # straight one: a curve is flown whole from the waypoint)
         j = seq.next_nav(i)
-        if j is not None and seq.items[j].command in (NAV_WAYPOINT, NAV_SPLINE_WAYPOINT) and \
+        if j is not None and seq.items[j].command == NAV_WAYPOINT and \
                 seq.items[j].has_position and _seconds(it.param1) == 0:
             nxt = seq.items[j]
             if math.hypot(nxt.x - wx, nxt.y - wy) > 1e-6 and \
@@ -181,15 +188,131 @@ def _start_waypoint(ctx, seq, it, i):
     ctx.cruise_alt_m = alt
     seq.stage = AutoStage.LEG
     seq.until_t = None
-    hold = _seconds(it.param1)
-    j = seq.next_nav(i)
-    nxt = seq.items[j] if j is not None else None
-    cont = hold == 0 and nxt is not None and nxt.command in (NAV_WAYPOINT, NAV_SPLINE_WAYPOINT)
-    ctx.fly_leg(seq.prev_wp, (wx, wy), alt, it.param2, stop_at_end=not cont,
-                next_xy=(nxt.x, nxt.y) if cont and nxt.has_position else None,
-                next_speed_mps=_next_leg_speed(ctx, seq, i, j) if cont else math.nan,
-                next_z_m=(nxt.alt if math.isfinite(nxt.alt) else alt) if cont else math.nan)
+    cont, next_xy, next_v, next_z = _continuation(ctx, seq, i, it, (wx, wy, alt), origin)
+    ctx.fly_leg(seq.prev_wp, (wx, wy), alt, it.param2, stop_at_end=not cont, next_xy=next_xy,
+                next_speed_mps=next_v, next_z_m=next_z)
     return True
+
+
+def _origin3(ctx, seq):
+    """Where a path leg starts (x, y, z): where the last one ended, at its destination's
+    altitude, or here (ArduCopter: the previous destination, or the stopping point)."""
+    m = ctx.m
+    if seq.prev_wp is None:
+        return (m.x, m.y, m.z)
+    return (seq.prev_wp[0], seq.prev_wp[1], seq.dest_alt if seq.dest_alt is not None else m.z)
+
+
+def _loc3(it, default):
+    """ModeAuto::loc_from_cmd: the item's point, lat/lon 0 and altitude 0 taken from default."""
+    x, y = (it.x, it.y) if it.has_position else (default[0], default[1])
+    z = it.alt if math.isfinite(it.alt) and it.alt > 0.0 else default[2]
+    return (x, y, z)
+
+
+def _continuation(ctx, seq, i, it, end, origin):
+    """(flown on, next_xy, next_speed, next_z) for the leg ending at item i's point `end`
+    (x, y, z), flown from `origin`: on without a stop into a waypoint, spline or arc when
+    no hold (a curve: towards its first chord's end). Sets seq.exit_vec, the tangent a
+    spline after it starts with (ArduCopter: the straight leg, the spline's end tangent)."""
+    curve = it.command in (NAV_SPLINE_WAYPOINT, NAV_ARC_WAYPOINT)
+    hold = _hold_s(it)
+    j = seq.next_nav_cmd(i) if curve else seq.next_nav(i)
+    nxt = seq.items[j] if j is not None else None
+    seq.exit_vec = None
+    if not (hold == 0 and nxt is not None and nxt.command in PATH_COMMANDS):
+        return False, None, math.nan, math.nan
+    if it.command == NAV_SPLINE_WAYPOINT:
+        seq.exit_vec = _spline_exit(seq, i, it, origin, end)
+    elif it.command == NAV_ARC_WAYPOINT:
+        seq.exit_vec = arc_exit_vector(origin, end, _arc_angle(it))
+    else:
+        seq.exit_vec = (end[0] - origin[0], end[1] - origin[1], end[2] - origin[2])
+    next_xy = (nxt.x, nxt.y) if nxt.has_position else None
+    next_z = nxt.alt if math.isfinite(nxt.alt) else end[2]
+    if nxt.command != NAV_WAYPOINT and nxt.has_position:
+        pts = _curve_points(seq, j, nxt, end, seq.exit_vec, _loc3(nxt, end))
+        next_xy, next_z = pts[1][:2], pts[1][2]
+    return True, next_xy, _next_leg_speed(ctx, seq, i, j), next_z
+
+
+def _hold_s(it) -> float:
+    """A waypoint's or spline's hold time (param1); an arc has none (param1 is its angle)."""
+    return 0.0 if it.command == NAV_ARC_WAYPOINT else _seconds(it.param1)
+
+
+def _arc_angle(it) -> float:
+    return it.param1 if math.isfinite(it.param1) else 0.0
+
+
+def _spline_exit(seq, i, it, origin, dest):
+    """The spline's end tangent (AC_WPNav::set_spline_destination): none after a hold or
+    at the end; towards the next point from its origin when a spline follows, else
+    along the next leg."""
+    j = seq.next_nav_cmd(i) if _seconds(it.param1) == 0 else None
+    if j is None:
+        return None
+    n = seq.items[j]
+    nx = _loc3(n, dest)
+    base = origin if n.command == NAV_SPLINE_WAYPOINT else dest
+    v = (nx[0] - base[0], nx[1] - base[1], nx[2] - base[2])
+    return v if any(abs(c) > 1e-9 for c in v) else None
+
+
+def _curve_points(seq, i, it, origin, v0, dest):
+    """The chords' points of spline or arc item i from origin to dest (x, y, z)."""
+    if it.command == NAV_ARC_WAYPOINT:
+        return arc_points(origin, dest, _arc_angle(it))
+    return spline_points(origin, dest, v0, _spline_exit(seq, i, it, origin, dest))
+
+
+def _start_curve(ctx, seq, it, i):
+    """NAV_SPLINE_WAYPOINT, NAV_ARC_WAYPOINT: the curve from where the last leg ended (or
+    here) to the item's point, flown as chords without a stop (docs/contract.md §4.5).
+    On the ground it takes off first, as a waypoint; a zero-length one is reached at once."""
+    if ctx.landed:
+        return _start_waypoint(ctx, seq, it, i)
+    origin = _origin3(ctx, seq)
+    v0 = seq.exit_vec if seq.prev_wp is not None else None
+    alt = _alt(ctx, seq, it, keep_dest=True)      # (after the origin: it moves dest_alt)
+    dest = (it.x, it.y, alt) if it.has_position else (origin[0], origin[1], alt)
+    seq.join = False
+    seq.until_t = None
+    if math.dist(origin, dest) < 0.05:
+        seq.prev_wp = (dest[0], dest[1])
+        return False
+    pts = _curve_points(seq, i, it, origin, v0, dest)
+    tail = _continuation(ctx, seq, i, it, dest, origin)
+    seq.curve = [pts, 1, tail]
+    _fly_chord(ctx, seq, it)
+    return True
+
+
+def _fly_chord(ctx, seq, it) -> None:
+    """The curve's chord seq.curve[1] (from point k - 1 to k), on into the next one; the
+    last one ends as the item's leg does."""
+    pts, k, tail = seq.curve
+    b = pts[k]
+    start = seq.prev_wp if k == 1 else pts[k - 1][:2]
+    ctx.cruise_alt_m = b[2]
+    if k == len(pts) - 1:
+        cont, next_xy, next_v, next_z = tail
+        seq.stage = AutoStage.LEG
+        ctx.fly_leg(start, b[:2], b[2], math.nan, stop_at_end=not cont, next_xy=next_xy,
+                    next_speed_mps=next_v, next_z_m=next_z)
+        return
+    seq.stage = AutoStage.CURVE
+    n = pts[k + 1]
+    ctx.fly_leg(start, b[:2], b[2], math.nan, stop_at_end=False, next_xy=n[:2], next_z_m=n[2])
+
+
+def _verify_curve(ctx, seq, it):
+    if seq.stage is AutoStage.CURVE:
+        if _leg_done(ctx):
+            seq.curve[1] += 1
+            _fly_chord(ctx, seq, it)
+        return False
+    return _verify_waypoint(ctx, seq, it)
 
 
 def _next_leg_speed(ctx, seq, i: int, j: int) -> float:
@@ -211,13 +334,13 @@ def _verify_waypoint(ctx, seq, it):
     if seq.stage is AutoStage.TAKEOFF:
         if ctx.target_done:
             seq.stage = None
-            _start_waypoint(ctx, seq, it, seq.index)    # airborne now: fly the waypoint itself
+            NAV_START[it.command](ctx, seq, it, seq.index)    # airborne now: fly the item itself
         return False
     if seq.stage is AutoStage.LEG:
         if not _leg_done(ctx):
             return False
         seq.prev_wp = ctx.leg_end
-        hold = _seconds(it.param1)
+        hold = _hold_s(it)
         if hold <= 0:
             return True
         seq.stage = AutoStage.HOLD                 # NAV_WAYPOINT param1: hold there that long
@@ -369,11 +492,13 @@ def _verify_rtl(ctx, seq, it):
     return rtl.finished(ctx)
 
 
-NAV_START = {NAV_TAKEOFF: _start_takeoff, NAV_WAYPOINT: _start_waypoint, NAV_SPLINE_WAYPOINT: _start_waypoint,
+NAV_START = {NAV_TAKEOFF: _start_takeoff, NAV_WAYPOINT: _start_waypoint, NAV_SPLINE_WAYPOINT: _start_curve,
+         NAV_ARC_WAYPOINT: _start_curve,
          NAV_LOITER_TIME: _start_loiter_time, NAV_LOITER_UNLIM: _start_loiter_unlim,
          NAV_LOITER_TURNS: _start_loiter_turns, NAV_DELAY: _start_delay, NAV_LAND: _start_land,
          NAV_RETURN_TO_LAUNCH: _start_rtl}
-NAV_VERIFY = {NAV_TAKEOFF: _verify_takeoff, NAV_WAYPOINT: _verify_waypoint, NAV_SPLINE_WAYPOINT: _verify_waypoint,
+NAV_VERIFY = {NAV_TAKEOFF: _verify_takeoff, NAV_WAYPOINT: _verify_waypoint, NAV_SPLINE_WAYPOINT: _verify_curve,
+          NAV_ARC_WAYPOINT: _verify_curve,
           NAV_LOITER_TIME: _verify_loiter_time, NAV_LOITER_UNLIM: _verify_loiter_unlim,
           NAV_LOITER_TURNS: _verify_loiter_turns, NAV_DELAY: _verify_delay, NAV_LAND: _verify_land,
           NAV_RETURN_TO_LAUNCH: _verify_rtl}
