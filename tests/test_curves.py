@@ -97,6 +97,16 @@ def test_arc_waypoints_are_accepted_with_their_location_and_a_bad_angle_is_refus
     assert res == mav.MAV_MISSION_INVALID_PARAM1 and "item 2" in text and "arc angle" in text
 
 
+def test_arcs_and_splines_come_back_as_uploaded_over_mavlink():
+    v = Vehicle("paper-2")
+    v.step(5)
+    items = v.mission(v.item(TAKEOFF, alt=10), v.item(ARC, 30, 40, 12, p1=-270), v.item(SPLINE, 10, 20, 0.0, p1=3))
+    assert v.upload(items) == ACCEPTED
+    back = v.download()
+    assert [(b.command, b.x, b.y, b.z, b.param1) for b in back[1:]] == \
+        [(a.command, a.x, a.y, a.z, a.param1) for a in items[1:]]
+
+
 def test_the_spline_look_ahead_follows_jumps_as_ap_mission_does():
     """SplineWaypoint's shape: spline 5, then DO_JUMP to 2 twice, then a waypoint: the NAV
     command after 5 is 2 while the jump has repeats left, then 7."""
