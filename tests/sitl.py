@@ -7,6 +7,7 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -162,3 +163,13 @@ def command(c, cmd, *params, timeout=3.0):
     ack = recv(c, "COMMAND_ACK", timeout, lambda m: m.command == cmd)
     assert ack is not None, f"no COMMAND_ACK for {cmd}"
     return ack.result
+
+
+def write_scenarios(folder, scenarios: dict, head: str = "altitude: 10\nspeed: 5\nduration: 60\n") -> list:
+    """Scenario files (name -> the YAML after name and head) in folder -> their paths, in order."""
+    files = []
+    for name, body in scenarios.items():
+        f = Path(folder) / f"{name}.yaml"
+        f.write_text(f"name: {name}\n{head}{body}")
+        files.append(str(f))
+    return files

@@ -24,7 +24,8 @@ from .world.obstacles import World
 
 __all__ = ["COLUMNS", "DEFAULT_HOME", "Impact", "Outcome", "RunResult", "Scenario", "ScenarioError", "TruthRow",
            "World", "crash_line", "load_scenario", "parse_crash_line", "parse_scenario", "path_xtrack",
-           "plot_report", "read_truth_log", "simulator_command", "write_report", "body_radius_m"]
+           "plot_report", "read_truth_log", "simulator_command", "write_report", "body_radius_m", "world_command",
+           "parse_world_line"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,6 +74,19 @@ def read_truth_log(path: str | Path) -> list[TruthRow]:
                 break
             rows.append(TruthRow(*v[:10], motors=tuple(v[10:14]), collided=bool(v[14])))
     return rows
+
+
+def world_command(vehicles: int, port: int = 0, host: str = "127.0.0.1") -> list[str]:
+    """The command line of a shared world's hub (`uqh-sitl world`, runner/worldhub.py) for
+    that many vehicles; its first stdout line names its address (parse_world_line)."""
+    return [sys.executable, "-m", "uqh_sitl.runner.worldhub", "--vehicles", str(vehicles), "--host", host,
+            "--port", str(port)]
+
+
+def parse_world_line(line: str) -> str | None:
+    """The hub's first line -> its HOST:PORT (the simulators' --world), or None."""
+    head = "uqh-sitl world: listening on "
+    return line.split()[4] if line.startswith(head) and len(line.split()) > 4 else None
 
 
 def simulator_command(autopilot_url: str, scenario_path: str, speed: str = "max", seed: int = 0,

@@ -74,11 +74,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["world"]:       # the hub of a world shared by several simulators
+        from .runner.worldhub import main as world_main
+        return world_main(argv[1:])
     if not argv or argv[0] not in ("run", "campaign"):
         # without the `run` sub-command this is the simulator process
         if argv[:1] in (["-h"], ["--help"]):
             build_parser().print_help()
             print("\nwithout a sub-command: the simulator process; uqh-sitl --help-process for its flags")
+            print("uqh-sitl world --vehicles N: the hub of one world shared by N simulators (--world HOST:PORT)")
             return EXIT_OK
         from .runner.process import main as sim_main
         return sim_main([a for a in argv if a != "--help-process"] + (["--help"] if "--help-process" in argv else []))

@@ -98,20 +98,25 @@ def tilt_rad(phi, theta):
 
 @dataclass(frozen=True)
 class Impact:
-    """The vehicle touching the ground from the air, at the physics step of contact."""
+    """The vehicle touching the ground from the air, at the physics step of contact, or
+    (with_system) another vehicle of a shared world, at the exchange step of contact."""
     t_s: float
     x_m: float
     y_m: float
     vz_mps: float          # ENU: negative is down
     vh_mps: float
     tilt_deg: float
+    with_system: int = 0   # a shared world's contact with that vehicle (system id; 0: the ground)
 
     @property
     def crash(self) -> bool:
-        return is_crash(self.vz_mps, self.vh_mps, self.tilt_deg)
+        return bool(self.with_system) or is_crash(self.vz_mps, self.vh_mps, self.tilt_deg)
 
     def as_dict(self) -> dict:
-        return {k: round(getattr(self, k), 4) for k in ("t_s", "x_m", "y_m", "vz_mps", "vh_mps", "tilt_deg")}
+        d = {k: round(getattr(self, k), 4) for k in ("t_s", "x_m", "y_m", "vz_mps", "vh_mps", "tilt_deg")}
+        if self.with_system:
+            d["with_system"] = self.with_system
+        return d
 
 
 def is_crash(vz_mps: float, vh_mps: float, tilt_deg: float) -> bool:

@@ -20,19 +20,20 @@ import socket
 import sys
 import time
 
-from autopilot.common.cli import EXIT_NOT_REACHED, EXIT_OK, OneLineParser, check_instance, sim_port
+from autopilot.common.cli import EXIT_BAD_INPUT, EXIT_NOT_REACHED, EXIT_OK, OneLineParser, check_instance, sim_port
 from autopilot.mavlink.dialect import mav
 from autopilot.mavlink.simlink import ARMED, ID_ACT, FastCodec, PackCounter, lockstep_core
 from autopilot.mavlink.links import LinkError, UdpLink
 from autopilot.mavlink.proximity import encode
 
-from ..model.plant import Impact, Plant
+from ..model.plant import Impact, Plant, tilt_rad
 from ..model.vehicle import load_vehicle
 from ..scenarios.scenario import DEFAULT_HOME, ScenarioError, load_scenario
 from ..world.obstacles import World
 from ..world.rangefinder import Rangefinder, senses
 from ..world.sensors import Wind
 from .simstep import SimSensors, exchange_period_us
+from .worldlink import WorldClosed, WorldLink
 
 # the truth log (--log): one row per logged exchange step, ENU and SI units, the four motor
 # commands (0..1) and 1 while the body touches an obstacle (uqh_sitl.api.read_truth_log)
@@ -93,6 +94,12 @@ def build_parser():
     ap.add_argument("--position-lost-at", help="sim time (s) at which LOCAL_POSITION_NED stops "
                     "(attitude and IMU go on; default the scenario's faults.position_lost_at)")
     ap.add_argument("--position-lost-for", help="and comes back after this many seconds (default never)")
+    ap.add_argument("--world", metavar="HOST:PORT",
+                    help="fly in the world of a `uqh-sitl world` hub there (several vehicles in one world: each "
+                    "one's contact with the others, at equal sim time; give each simulator its --instance)")
+    ap.add_argument("--world-group", default="", metavar="NAME",
+                    help="with --world: the vehicles of one group are copies of one flight, not checked against "
+                    "each other (default: none)")
     ap.add_argument("--motors-off-at", help="sim time (s) from which the rotors get no command (a crash test; "
                     "default the scenario's faults.motors_off_at)")
     return ap
@@ -144,6 +151,11 @@ class Simulator:
         self.rangefinder = Rangefinder.for_vehicle(self.vehicle, scn.obstacles, args.seed) \
             if scn is not None and senses(scn) else None
         self.home = home
+        self.worldlink = None
+        if getattr(args, "world", None):
+            self.worldlink = WorldLink(args.world, n + 1, self.dt_us, self.vehicle.L_m, home,
+                                       args.world_group, (start[0], start[1], 0.0))
+        self.world_error = None   # why the shared world ended the run
         self.link = UdpLink(args.autopilot, SIM_SYSID, 1)
         self.sock = self.link.sock
         # the autopilot: the udpout address, or (udpin) the first that writes to us
@@ -287,12 +299,20 @@ class Simulator:
                 holding, rto = True, HOLD_S       # hold step 0: re-sent every HOLD_S
                 continue
             holding = False
+            if self.worldlink is not None and not self._world_step(k):
+                return
             pwm = answer[2:6] if k < self.k_off else OFF_PWM
             t_next = (k + 1) * dt
             self.plant.step(pwm, t_next, self.wind.step(dt))
             k += 1
             self.stats["steps"] += 1
             x, y = s[0], s[1]
+            if self.worldlink is not None:
+                try:
+                    self.worldlink.report(k, x, y, s[2])
+                except WorldClosed as e:
+                    self.world_error = str(e)
+                    return
             hit = self.world.collided(x, y)
             if hit and not self.collided:
                 print(f"uqh-sitl: collision at t={t_next:.3f} s, ({x:.2f}, {y:.2f})", flush=True)
@@ -319,6 +339,29 @@ class Simulator:
             resent = False
             rto = self._rto()
 
+    def _world_step(self, k: int) -> bool:
+        """The shared world at step k: the rangefinder sees the others (as of the hub's
+        last answer); a contact is a crash at t_k (both vehicles are told the same, at
+        the same step). -> False when the run ends here."""
+        world = self.worldlink
+        try:
+            ans = world.at(k, lambda: self.running)
+        except WorldClosed as e:
+            self.world_error = str(e)
+            return False
+        if ans is None:
+            return False
+        s = self.plant.s
+        if self.rangefinder is not None:
+            self.rangefinder.others = [(b[1], b[2], b[4]) for b in world.bodies
+                                       if abs(b[3] - s[2]) < b[4] + self.vehicle.L_m]
+        if not ans:
+            return True
+        self.crash = Impact(k * self.dt_us / 1e6, float(s[0]), float(s[1]), float(s[5]), math.hypot(s[3], s[4]),
+                            math.degrees(tilt_rad(s[6], s[7])), with_system=ans.touched)
+        print(crash_line(self.crash), flush=True)
+        return False
+
     def summary(self) -> str:
         st = dict(self.stats, clamped=PackCounter.clamped)
         return ", ".join(f"{k} {v}" for k, v in st.items())
@@ -326,17 +369,21 @@ class Simulator:
     def close(self):
         if self.log:
             self.log.close()
+        if self.worldlink is not None:
+            self.worldlink.close()
         self.sock.close()
 
 
 def crash_line(c) -> str:
-    """The line a crash prints on stdout (`uqh-gcs fly` reads it back: parse_crash_line)."""
+    """The line a crash prints on stdout (`uqh-gcs fly` reads it back: parse_crash_line);
+    a shared world's contact between vehicles ends with `: contact with system S`."""
     return (f"uqh-sitl: crash at t={c.t_s:.3f} s, ({c.x_m:.2f}, {c.y_m:.2f}): vz {c.vz_mps:.2f} m/s, "
-            f"horizontal {c.vh_mps:.2f} m/s, tilt {c.tilt_deg:.1f} deg")
+            f"horizontal {c.vh_mps:.2f} m/s, tilt {c.tilt_deg:.1f} deg"
+            + (f": contact with system {c.with_system}" if c.with_system else ""))
 
 
 _CRASH_RE = re.compile(r"uqh-sitl: crash at t=(\S+) s, \((\S+), (\S+)\): vz (\S+) m/s, horizontal (\S+) m/s, "
-                       r"tilt (\S+) deg")
+                       r"tilt (\S+) deg(?:: contact with system (\d+))?")
 
 
 def parse_crash_line(line: str):
@@ -345,7 +392,7 @@ def parse_crash_line(line: str):
     if m is None:
         return None
     try:
-        return Impact(*(float(v) for v in m.groups()))
+        return Impact(*(float(v) for v in m.groups()[:6]), with_system=int(m.group(7) or 0))
     except ValueError:
         return None
 
@@ -373,6 +420,9 @@ def main(argv=None) -> int:
     finally:
         print(f"uqh-sitl: stopped at t={sim.stats['steps'] * sim.dt_us / 1e6:.3f} s: {sim.summary()}", flush=True)
         sim.close()
+    if sim.world_error:
+        print(f"uqh-sitl: error: {sim.world_error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     return EXIT_NOT_REACHED if sim.crash is not None else EXIT_OK
 
 

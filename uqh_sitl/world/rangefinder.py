@@ -51,6 +51,9 @@ class Rangefinder:
                                       np.maximum(self._edges[:, 1], self._edges[:, 3])])
         self._circ = np.array([[c.center[0], c.center[1], c.radius] for c in circles], dtype=float).reshape(-1, 3)
         self._next_us = 0
+        # a shared world's other vehicles, [(x, y, radius)] in this vehicle's frame: seen as
+        # circles (the simulator process sets them at every world step; empty alone)
+        self.others = []
 
     @classmethod
     def for_vehicle(cls, vehicle, obstacles, seed: int = 0) -> "Rangefinder":
@@ -88,6 +91,8 @@ class Rangefinder:
                 ok = (den != 0.0) & (t >= 0.0) & (s >= 0.0) & (s <= 1.0)
                 best = np.minimum(best, np.where(ok, t, np.inf).min(axis=1))
         C = self._circ
+        if self.others:
+            C = np.vstack([C, np.asarray(self.others, dtype=float).reshape(-1, 3)])
         if len(C):
             fx, fy = x - C[:, 0], y - C[:, 1]
             near = np.hypot(fx, fy) - C[:, 2] <= R
