@@ -375,7 +375,8 @@ def cmd_fly(args):
     summary = fly(plan, out, speed=args.speed, seed=args.seed, connect=connect,
                   connect_timeout=args.timeout if connect else 30.0, scenario_path=scn.source,
                   rebase=args.rebase, instance=instance, lockstep_core=args.lockstep_core,
-                  watch=watch_link if instance is not None else None)
+                  watch=watch_link if instance is not None else None,
+                  world=(getattr(args, "world_link", None), getattr(args, "world_group", "")))
     print(f"{plan.scenario.name}: {summary['outcome']} | flight {summary['flight_time_s']} s | "
           f"clearance {summary['min_clearance_m']} m | xtrack rms {summary['xtrack_rms_m']} m | "
           f"last 50 m {summary['xtrack_rms_last50_m']} m | sim {summary['sim_time_s']} s in "
@@ -451,6 +452,8 @@ def build_parser():
                    "udpout:127.0.0.1:14540 + 10 K), one watcher (MAVProxy, QGC) sees them all by system id")
     p.add_argument("--lockstep-core", type=int, help=argparse.SUPPRESS)   # set by --count for each vehicle
     p.add_argument("--watch-link", help=argparse.SUPPRESS)               # set by --count for each vehicle
+    p.add_argument("--world-link", help=argparse.SUPPRESS)               # set by --count: the world hub
+    p.add_argument("--world-group", default="", help=argparse.SUPPRESS)  # set by --count: copies' group
     p = add("plot", cmd_plot, "Fig. 6/7 pictures from a report folder or a flight.tlog")
     p.add_argument("source")
     p.add_argument("--out", help="folder for the pictures (default: next to the source)")

@@ -15,9 +15,17 @@ then cannot take the others down. This process only starts them, forwards their 
 lines, stops them on Ctrl-C, SIGTERM and SIGHUP (the same signal, so each removes its own
 children and temporary folder), and sums up: a line per vehicle, the closest pair,
 OUT/fleet.json, OUT/fleet.png (groundstation/fleetworld.py: the trajectories compared at
-equal sim time; not a shared physics world), and the exit code of the worst vehicle (2 a
+equal sim time, a cross-check of the world's), and the exit code of the worst vehicle (2 a
 vehicle that could not be flown > 3 a flight that did not reach its goal, a crash or a
 collision with another vehicle among them > 0).
+
+The vehicles fly in one world: before them this process starts a world hub
+(`uqh-sitl world`, uqh_sitl.api.world_command) on a free loopback port, and every
+vehicle's simulator joins it (`fly --world-link`), so the simulators check each vehicle
+against the others at every exchange step, at equal sim time (docs/contract.md §2 "One
+world"); vehicles flying one scenario file are one group there (copies, not checked
+against each other). A vehicle that crashed into another says so in its report
+(crash.with_system); the fleet names the other vehicle.
 
 At --speed max each vehicle's lockstep pair gets a core of its own in turn (the last
 core first, as one vehicle), and its ground station the others.
@@ -80,6 +88,7 @@ class Vehicle:
     instance: int
     folder: Path
     proc: subprocess.Popen | None = None
+    crash: dict | None = None   # its report's crash, when it crashed into another vehicle
     out: list = field(default_factory=list)     # its stdout: the summary line
     err: list = field(default_factory=list)     # its stderr's last lines
     readers: list = field(default_factory=list)
@@ -161,14 +170,65 @@ def check_watch(url: str, first: int = 0, count: int = 0) -> None:
 
 
 def vehicle_command(v: Vehicle, scenario: str, speed: str, seed: int, core: int | None,
-                    watch: str | None = None) -> list:
+                    watch: str | None = None, world: str | None = None, group: str = "") -> list:
     cmd = [sys.executable, "-m", "groundstation.cli", "fly", scenario, "--instance", str(v.instance),
            "--out", str(v.folder), "--speed", speed, "--seed", str(seed)]
     if core is not None:
         cmd += ["--lockstep-core", str(core)]
     if watch is not None:
         cmd += ["--watch-link", watch]
+    if world is not None:
+        cmd += ["--world-link", world] + (["--world-group", group] if group else [])
     return cmd
+
+
+def world_groups(scenarios) -> list[str]:
+    """Each vehicle's group in the shared world: vehicles flying one scenario file are
+    copies of one flight (they start on one spot), one group, not checked against each
+    other; a scenario flown once: no group."""
+    from uqh_sitl.api import ScenarioError, load_scenario
+
+    def key(name):
+        try:
+            return str(Path(load_scenario(name).source).resolve())
+        except (ScenarioError, OSError, TypeError):
+            return name              # (the command line has loaded every scenario already)
+    keys = [key(s) for s in scenarios]
+    return [f"copies-{keys.index(k) + 1}" if keys.count(k) > 1 else "" for k in keys]
+
+
+class WorldHub:
+    """The fleet's one world: a `uqh-sitl world` process (uqh_sitl.api.world_command) on a
+    free loopback port; stopped on every way out."""
+
+    def __init__(self, count: int, timeout_s: float = 20.0):
+        from uqh_sitl.api import parse_world_line, world_command
+        self.proc = subprocess.Popen(world_command(count), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True, start_new_session=True)
+        self.lines: list = []
+        first = threading.Event()
+
+        def read():
+            for line in self.proc.stdout:
+                self.lines.append(line.rstrip("\n"))
+                first.set()
+            first.set()
+        threading.Thread(target=read, daemon=True).start()
+        first.wait(timeout_s)
+        self.address = parse_world_line(self.lines[0]) if self.lines else None
+        if self.address is None:
+            err = self.proc.stderr.read() if self.proc.poll() is not None else ""
+            self.stop()
+            raise RuntimeError(f"the fleet's world did not start: {(err or 'no answer').strip()}")
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=5)
 
 
 def fly_fleet(scenarios, out: Path, count: int, first: int, speed: str = "max", seed: int = 0,
@@ -190,11 +250,18 @@ def fly_fleet(scenarios, out: Path, count: int, first: int, speed: str = "max", 
             return EXIT_BAD_INPUT
     cores = sorted(os.sched_getaffinity(0))
     fleet = [Vehicle(i + 1, first + i, out / f"vehicle-{i + 1}") for i in range(count)]
+    groups = world_groups(scenarios)
     wall0 = time.perf_counter()
+    try:
+        hub = WorldHub(count)
+    except RuntimeError as e:
+        print(f"uqh-gcs: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     try:
         for i, v in enumerate(fleet):
             core = cores[-1 - i % len(cores)] if speed == "max" and len(cores) > 1 else None
-            v.proc = subprocess.Popen(vehicle_command(v, scenarios[i], speed, seed, core, watch),
+            v.proc = subprocess.Popen(vehicle_command(v, scenarios[i], speed, seed, core, watch, hub.address,
+                                                      groups[i]),
                                       stdin=subprocess.DEVNULL,
                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                       start_new_session=True)   # a signal reaches it from us, in order
@@ -207,28 +274,58 @@ def fly_fleet(scenarios, out: Path, count: int, first: int, speed: str = "max", 
     except BaseException as e:
         stop(fleet, getattr(e, "signum", signal.SIGINT) if isinstance(e, KeyboardInterrupt) else signal.SIGTERM)
         raise
+    finally:
+        hub.stop()
     wall = time.perf_counter() - wall0
     for v in fleet:
         for th in v.readers:
             th.join(timeout=5.0)
     pairs = _one_world(out, fleet, scenarios)
-    hit = {}
+    contacts = world_contacts(fleet)
+    hit = {}                     # the trajectories' collisions the world did not report (a cross-check)
     for p in pairs:
-        if p.collided:
+        p.world_contact = contacts.get(p.a) == p.b or contacts.get(p.b) == p.a
+        if p.collided and not p.world_contact:
             hit.setdefault(p.a, []).append((p.b, p))
             hit.setdefault(p.b, []).append((p.a, p))
     for v in fleet:
         line = v.summary_line()
+        if v.number in contacts:
+            c = v.crash
+            line += f"; crashed into vehicle {contacts[v.number]} at t={c['t_s']:.2f} s, ({c['x_m']:.1f}, {c['y_m']:.1f})"
         for other, p in hit.get(v.number, []):
             line += f"; collided with vehicle {other} ({p.min_m:.2f} m apart at t={p.t_s:.1f} s)"
         print(line)
+    for p in pairs:
+        if p.judged and p.collided != p.world_contact:
+            print(f"uqh-gcs: warning: vehicles {p.a}-{p.b}: the world says {'contact' if p.world_contact else 'none'}, "
+                  f"their trajectories {p.min_m:.2f} m at t={p.t_s:.2f} s", file=sys.stderr)
     codes = [v.proc.returncode for v in fleet]
-    _write_fleet(out, fleet, wall, pairs, hit, watch)
+    _write_fleet(out, fleet, wall, pairs, hit, watch, contacts)
     reached = sum(c == EXIT_OK and v.number not in hit for c, v in zip(codes, fleet))
     near = describe(pairs)
+    crashed = sorted({tuple(sorted((a, b))) for a, b in contacts.items()})
     print(f"{count} vehicles: {reached} of {count} goal_reached" + (f" | {near}" if near else "") +
+          "".join(f" | {a}-{b} crashed into each other" for a, b in crashed) +
           f" | wall {wall:.1f} s -> {out}")
     return worst(codes + ([EXIT_NOT_REACHED] if hit else []))
+
+
+def world_contacts(fleet) -> dict:
+    """vehicle number -> the number of the vehicle it crashed into in the shared world (its
+    report's crash.with_system, a system id), from each vehicle's summary.json."""
+    by_sysid = {v.sysid: v.number for v in fleet}
+    out = {}
+    for v in fleet:
+        try:
+            crash = json.loads((v.folder / "summary.json").read_text()).get("crash") or {}
+        except (OSError, ValueError):
+            continue
+        other = by_sysid.get(crash.get("with_system"))
+        if other is not None:
+            v.crash = crash
+            out[v.number] = other
+    return out
 
 
 def _one_world(out: Path, fleet, scenarios) -> list:
@@ -256,12 +353,14 @@ def _one_world(out: Path, fleet, scenarios) -> list:
     return pairs
 
 
-def _write_fleet(out: Path, fleet, wall: float, pairs=(), hit=None, watch: str | None = None) -> None:
+def _write_fleet(out: Path, fleet, wall: float, pairs=(), hit=None, watch: str | None = None,
+                 contacts=None) -> None:
     """OUT/fleet.json: who flew where (instance, system id, ports, scenario) and how it
     ended (a vehicle that came closer to another than their radii: outcome `collision`,
     its own flight's in `flight_outcome`), every pair's closest approach; written when at
     least one vehicle wrote its report."""
     hit = hit or {}
+    contacts = contacts or {}
     if not any((v.folder / "summary.json").exists() for v in fleet):
         return
     rows = []
@@ -275,15 +374,20 @@ def _write_fleet(out: Path, fleet, wall: float, pairs=(), hit=None, watch: str |
         except (OSError, ValueError):
             row["outcome"] = None
         row["flight_outcome"] = row["outcome"]
+        row["crashed_into"] = contacts.get(v.number)
         row["collided_with"] = [other for other, _ in hit.get(v.number, [])]
         if row["collided_with"]:
             row["outcome"] = "collision"
         rows.append(row)
     tmp = out / ".fleet.json.tmp"
-    doc = {"vehicles": rows, "pairs": [p.row() for p in pairs], "wall_time_s": round(wall, 3),
-           "separation": "the truth trajectories compared at equal sim time from each vehicle's arming, in "
-                         "vehicle 1's frame; each vehicle flew in a simulator of its own (not a shared physics "
-                         "world); pairs flying the same scenario file are copies, not judged"}
+    doc = {"vehicles": rows, "pairs": [dict(p.row(), world_contact=getattr(p, "world_contact", False))
+                                        for p in pairs], "wall_time_s": round(wall, 3),
+           "world": "one shared world (uqh-sitl world): the simulators stepped together, each vehicle's contact "
+                    "with the others checked at every exchange step (crashed_into); pairs flying the same "
+                    "scenario file are copies, not checked against each other",
+           "separation": "a cross-check of the world's: the truth trajectories compared at equal sim time from "
+                         "the world's start, in vehicle 1's frame (collision: a contact the world did not "
+                         "report; world_contact: the world's)"}
     tmp.write_text(json.dumps(doc, indent=2) + "\n")
     os.replace(tmp, out / "fleet.json")
 

@@ -1,19 +1,20 @@
 """A fleet's vehicles in one frame (issue 17, docs/contract.md §2): their flown paths
 side by side, how close each pair came, and one picture of all (OUT/fleet.png).
 
-Each vehicle of `uqh-gcs fly --count N` flies in a simulator of its own: there is no
-shared physics world. What the ground station can check honestly is the trajectories:
-after the flights, each vehicle's truth trajectory (its report's trajectory.csv, the
+The vehicles of `uqh-gcs fly --count N` fly in one world (its simulators check every
+vehicle against the others while flying, groundstation/fleet.py); this is the
+cross-check of that world from what the reports hold, the trajectories: after the flights, each vehicle's truth trajectory (its report's trajectory.csv, the
 simulator's truth at 50 Hz) is put in vehicle 1's frame (each scenario's home placed by
 its latitude, longitude and altitude) and compared with every other at equal sim time.
 The time base is each vehicle's own sim time from its arming: every simulator holds
-t = 0 until its vehicle is armed, and runs in lockstep with its autopilot, so sim time
-is the one clock the vehicles share. Before its first row a vehicle is where it stands;
+t = 0 until its vehicle is armed, and the world compares its members at equal step
+counts, so sim time is the one clock the vehicles share. Before its first row a vehicle is where it stands;
 after its last (landed, or crashed) it stays where it ended. Two vehicles closer than the
 sum of their body radii (the vehicle file's, as the simulator's obstacle check uses it)
 collided with each other. Vehicles flying the same scenario file are copies of one
-flight (`fly SCENARIO --count N`, each in its own copy of the world): their separation is
-reported but not judged, since they stand on one spot from the start.
+flight (`fly SCENARIO --count N`, one group in the world, not checked against each
+other): their separation is reported but not judged, since they stand on one spot from
+the start.
 """
 from __future__ import annotations
 

@@ -259,14 +259,17 @@ def _sim_crash(lines):
 
 def fly(plan: Plan, out: Path, speed: str = "max", seed: int = 0, connect: str | None = None,
         connect_timeout: float = 20.0, scenario_path: str | None = None, rebase: bool = False,
-        instance: int | None = None, lockstep_core: int | None = None, watch: str | None = None) -> dict:
+        instance: int | None = None, lockstep_core: int | None = None, watch: str | None = None,
+        world: tuple = (None, "")) -> dict:
     """instance N: the children as vehicle N (--instance N: SITL -I N's ports, system N + 1),
     this ground station on 14550 + 10 N, 14540 + 10 N left for another (MAVProxy, QGC)
     to watch, and only system N + 1 heard there; without it, free ports. watch (with
     instance): the vehicle's second link goes there instead of 14540 + 10 N (a fleet's
     one watch port, groundstation/fleet.py). lockstep_core:
     the core of the simulator and autopilot pair at --speed max (default the last one;
-    `fly --count` spreads its vehicles' pairs over the cores, groundstation/fleet.py)."""
+    `fly --count` spreads its vehicles' pairs over the cores, groundstation/fleet.py).
+    world (HOST:PORT, group): the simulator flies in the shared world of that hub
+    (`uqh-sitl --world`, a fleet's one world; None: a world of its own)."""
     tmp = tempfile.mkdtemp(prefix="uqh-fly-")
     tlog = Path(tmp) / "flight.tlog"
     procs = Processes(tmp) if connect is None else NoProcesses()
@@ -292,8 +295,12 @@ def fly(plan: Plan, out: Path, speed: str = "max", seed: int = 0, connect: str |
                     cpu = ["--cpu", str(core)]   # lockstep pair on one core, the GCS elsewhere
                 py = sys.executable
                 procs.start([py, "-m", "autopilot", *links, "--storage", tmp] + cpu, "uqh-autopilot")
+                shared = ["--world", world[0], "--world-group", world[1]] if world[0] else []
+                if shared and instance is not None:
+                    shared += ["--instance", str(instance)]      # the vehicle's system id in the world
                 procs.start(simulator_command(f"udpout:127.0.0.1:{p_sim}", scenario_path, speed, seed,
-                                              truth_log=Path(tmp) / "truth.csv", log_hz=TRUTH_HZ, extra=cpu),
+                                              truth_log=Path(tmp) / "truth.csv", log_hz=TRUTH_HZ,
+                                              extra=cpu + shared),
                             "uqh-sitl", capture=True)
                 _connect(gcs, procs, connect_timeout)
             else:
@@ -487,8 +494,9 @@ def _follow(gcs: Gcs, plan: Plan, flight: Flight, procs, connected: bool) -> tup
             crash = _sim_crash(procs.sim_lines)
             if crash is not None:
                 flight.crash = crash
-                return Outcome.CRASH, f"the vehicle crashed at t={crash.t_s:.2f} s, ({crash.x_m:.1f}, {crash.y_m:.1f}), " \
-                    f"{math.hypot(crash.vz_mps, crash.vh_mps):.1f} m/s"
+                into = f" into system {crash.with_system}" if crash.with_system else ""
+                return Outcome.CRASH, f"the vehicle crashed{into} at t={crash.t_s:.2f} s, ({crash.x_m:.1f}, " \
+                    f"{crash.y_m:.1f}), {math.hypot(crash.vz_mps, crash.vh_mps):.1f} m/s"
             if any("collision" in ln for ln in procs.sim_lines):
                 return Outcome.COLLISION, ""
             if connected and flight.crash_text_t is not None:
@@ -573,6 +581,8 @@ def _result(plan: Plan, flight: Flight, outcome: Outcome, truth: Path | None, wa
             res.goal_t = t
     if truth is not None:
         rows = [v for v in full if abs(v.t_s * ROWS_HZ - round(v.t_s * ROWS_HZ)) < 1e-6]
+        if res.crash is not None and res.crash.with_system and full and rows and full[-1] is not rows[-1]:
+            rows.append(full[-1])          # the contact between vehicles: where both ended
     else:
         rows = full
     res.sim_time_s = full[-1].t_s if full else 0.0

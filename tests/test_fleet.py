@@ -132,10 +132,24 @@ def test_a_fleet_spreads_the_lockstep_pairs_over_the_cores(monkeypatch, tmp_path
 
         def poll(self):
             return 0
+    hubs = []
+
+    class Hub:                           # the fleet's one world (a `uqh-sitl world` process)
+        address = "127.0.0.1:4559"
+
+        def __init__(self, count):
+            hubs.append([count, "started"])
+
+        def stop(self):
+            hubs[-1][1] = "stopped"
     monkeypatch.setattr(fleet.subprocess, "Popen", Done)
+    monkeypatch.setattr(fleet, "WorldHub", Hub)
     monkeypatch.setattr(fleet, "busy_port", lambda n: None)
     monkeypatch.setattr(fleet.os, "sched_getaffinity", lambda pid: {0, 1})
     assert fleet.fly_fleet(["paper-2", "paper-1", "x.yaml"], tmp_path / "f", 3, 7) == 0
+    # one world for all three, stopped after them; three scenarios: no copies, no group
+    assert hubs == [[3, "stopped"]] and [c[c.index("--world-link") + 1] for c in cmds] == ["127.0.0.1:4559"] * 3
+    assert not any("--world-group" in c for c in cmds)
     assert [c[c.index("fly") + 1] for c in cmds] == ["paper-2", "paper-1", "x.yaml"]   # vehicle i, scenario i
     # one watch port for all: vehicle 1's second port, 14540 + 10 K (none of the fleet's own)
     assert [c[c.index("--watch-link") + 1] for c in cmds] == ["udpout:127.0.0.1:14610"] * 3
@@ -145,6 +159,8 @@ def test_a_fleet_spreads_the_lockstep_pairs_over_the_cores(monkeypatch, tmp_path
     cmds.clear()
     fleet.fly_fleet("paper-2", tmp_path / "q", 2, 1)           # a fleet from 1: QGC's 14550
     assert [c[c.index("--watch-link") + 1] for c in cmds] == ["udpout:127.0.0.1:14550"] * 2
+    # copies of one scenario: one group in the world, not checked against each other
+    assert [c[c.index("--world-group") + 1] for c in cmds] == ["copies-1"] * 2
     cmds.clear()
     fleet.fly_fleet("paper-2", tmp_path / "g", 2, 0, speed="4")
     assert not any("--lockstep-core" in c for c in cmds)       # real time: no pinning, as one vehicle
@@ -368,15 +384,11 @@ def _heartbeats(port: int, seen: dict, stop_at: float, done):
 
 
 @pytest.mark.process
-def test_three_vehicles_on_three_scenarios_two_collide_one_watcher_hears_all(tmp_path):
+def test_three_vehicles_on_three_scenarios_in_one_world_two_crash_one_watcher_hears_all(tmp_path):
     import threading
-    from sitl import free_instances, stop
+    from sitl import free_instances, stop, write_scenarios
     k = free_instances(3, FLEET_FIRST + (os.getpid() + 7) % 40)
-    files = []
-    for name, body in CROSSING.items():
-        f = tmp_path / f"{name}.yaml"
-        f.write_text(f"name: {name}\naltitude: 10\nspeed: 5\nduration: 60\n{body}")
-        files.append(str(f))
+    files = write_scenarios(tmp_path, CROSSING)
     out = tmp_path / "rep"
     watch = 14540 + 10 * k                 # the default watch port: vehicle 1's second port
     seen, done = {}, threading.Event()
@@ -394,29 +406,35 @@ def test_three_vehicles_on_three_scenarios_two_collide_one_watcher_hears_all(tmp
         th.join(timeout=5)
     # every vehicle was heard on the one watch port, by its own system id, and no other system
     assert set(seen) == {k + 1, k + 2, k + 3} and min(seen.values()) >= 3, seen
-    assert p.returncode == 3, stderr[-3000:]             # a collision between vehicles: short of the goal
+    assert p.returncode == 3, stderr[-3000:]             # two crashed into each other: short of the goal
     lines = stdout.strip().splitlines()
     assert len(lines) == 4, stdout
-    for i, name in enumerate(CROSSING):
-        assert lines[i].startswith(f"vehicle {i + 1} (instance {k + i}, system {k + i + 1}): {name}: goal_reached")
+    for i, (name, outcome) in enumerate(zip(CROSSING, ("crash", "crash", "goal_reached"))):
+        assert lines[i].startswith(f"vehicle {i + 1} (instance {k + i}, system {k + i + 1}): {name}: {outcome} ")
     for i in range(3):
         assert f"-> {out / f'vehicle-{i + 1}'}" in lines[i]
-    assert "; collided with vehicle 2 (" in lines[0] and "; collided with vehicle 1 (" in lines[1]
-    assert "collided" not in lines[2]
-    assert lines[3].startswith("3 vehicles: 1 of 3 goal_reached | closest 1-2 ") and "1 collision between" in lines[3]
+    # one world: 1 and 2 meet at (40, 0), both crash there at one sim time
+    assert "; crashed into vehicle 2 at t=" in lines[0] and "; crashed into vehicle 1 at t=" in lines[1]
+    assert lines[0].split("crashed into vehicle 2 at t=")[1][:6] == lines[1].split("crashed into vehicle 1 at t=")[1][:6]
+    assert "crashed" not in lines[2] and "collided" not in "".join(lines)
+    assert lines[3].startswith("3 vehicles: 1 of 3 goal_reached | closest 1-2 ") and \
+        "| 1-2 crashed into each other |" in lines[3]
     doc = json.loads((out / "fleet.json").read_text())
     rows = doc["vehicles"]
-    assert [(r["scenario"], r["outcome"], r["flight_outcome"], r["collided_with"]) for r in rows] == [
-        ("cross-east", "collision", "goal_reached", [2]), ("cross-north", "collision", "goal_reached", [1]),
-        ("abreast", "goal_reached", "goal_reached", [])]
+    assert [(r["scenario"], r["outcome"], r["crashed_into"], r["collided_with"]) for r in rows] == [
+        ("cross-east", "crash", 2, []), ("cross-north", "crash", 1, []), ("abreast", "goal_reached", None, [])]
     assert {r["watch"] for r in rows} == {f"udpout:127.0.0.1:{watch}"}
     pairs = {tuple(q["vehicles"]): q for q in doc["pairs"]}
     assert set(pairs) == {(1, 2), (1, 3), (2, 3)}
-    assert pairs[(1, 2)]["collision"] and pairs[(1, 2)]["min_separation_m"] < 0.4 == pairs[(1, 2)]["radii_sum_m"]
+    # the trajectories' cross-check agrees with the world
+    assert pairs[(1, 2)]["collision"] and pairs[(1, 2)]["world_contact"]
+    assert pairs[(1, 2)]["min_separation_m"] < 0.4 == pairs[(1, 2)]["radii_sum_m"]
     assert pairs[(1, 2)]["at_xy"] == pytest.approx([40, 0], abs=1.0)
     assert pairs[(1, 3)]["min_separation_m"] == pytest.approx(30.0, abs=0.5) and not pairs[(1, 3)]["collision"]
-    # 2 at (40, s - 40), 3 at (s, 30): closest at s = 55, sqrt(15^2 + 15^2)
-    assert pairs[(2, 3)]["min_separation_m"] == pytest.approx(21.21, abs=0.5) and not pairs[(2, 3)]["collision"]
+    # 2 at (40, s - 40), 3 at (s, 30) until 2 crashes at s = 40 (their closest would have been
+    # at s = 55, 21.2 m): then 30 m
+    assert pairs[(2, 3)]["min_separation_m"] == pytest.approx(30.0, abs=0.5) and not pairs[(2, 3)]["collision"]
+    assert not pairs[(1, 3)]["world_contact"] and not pairs[(2, 3)]["world_contact"]
     assert (out / "fleet.png").stat().st_size > 20000
     for i in range(3):
         seen_t = _systems(out / f"vehicle-{i + 1}" / "flight.tlog")
