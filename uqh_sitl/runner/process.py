@@ -8,6 +8,11 @@ waits, holding the vehicle's state, for an autopilot that starts late or restart
 the autopilot it is bound to is heard. At --speed max (without --cpu) it pins itself to
 the core the autopilot picks too (simlink.lockstep_core): the lockstep hands over
 within one core far faster than across cores.
+
+With --world HOST:PORT the vehicle flies in one world with other simulators' vehicles
+(a `uqh-sitl world` hub, runner/worldhub.py; docs/contract.md §2 "One world"): every
+step's position goes to the hub, and before integrating from step k the simulator asks
+it about k (Simulator._world_step): a contact with another vehicle is a crash there.
 """
 from __future__ import annotations
 

@@ -160,7 +160,8 @@ def main(argv=None) -> int:
     try:
         hub.run()
     finally:
-        print(f"uqh-sitl world: stopped at step {hub.world.k}: " +
+        cpu = time.process_time()
+        print(f"uqh-sitl world: stopped at step {hub.world.k} ({cpu:.2f} CPU s): " +
               ", ".join(f"system {m.sysid} at step {m.r}" for m in hub.world.members.values()), flush=True)
         hub.close()
     return EXIT_OK

@@ -8,6 +8,7 @@ import socket
 from ..world.shared import ACK, MAGIC, STEP, decode_answer, encode_join
 
 CONNECT_S = 5.0          # the hub must answer the join within this long
+BATCH = 25               # positions sent together while the lease lasts (REFRESH_STEPS of the hub's answers)
 
 
 class WorldClosed(Exception):
@@ -49,6 +50,7 @@ class WorldLink:
         self.sock.setblocking(False)
         self.free_until = -1      # the lease: no contact possible up to this step
         self.bodies = ()          # the others, as of the hub's last answer
+        self.out = []             # positions reported, not sent yet
 
     def _read_exactly(self, n: int) -> bytes:
         while len(self.buf) < n:
@@ -61,11 +63,20 @@ class WorldLink:
         return out
 
     def report(self, k: int, x: float, y: float, z: float) -> None:
+        """Step k's position; sent at once near the lease's end, else BATCH at a time (the
+        hub needs them only to judge steps no contact is possible in: it wakes less)."""
+        self.out.append(STEP.pack(k, x, y, z))
+        if len(self.out) >= BATCH or k + BATCH > self.free_until:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self.out:
+            return
+        data = b"".join(self.out)
+        self.out.clear()
         try:
-            self.sock.sendall(STEP.pack(k, x, y, z))
-        except BlockingIOError:
             self.sock.setblocking(True)
-            self.sock.sendall(STEP.pack(k, x, y, z))
+            self.sock.sendall(data)
             self.sock.setblocking(False)
         except OSError as e:
             raise WorldClosed(f"the world hub at {self.address} went away ({e})") from None
@@ -112,7 +123,11 @@ class WorldLink:
     def at(self, k: int, running, poll_s: float = 0.2):
         """Step k in the world (reported already) -> the Answer of a contact at k or
         before, False for none, None when running() turns false while waiting. Waits
-        only when k is past the lease (uqh_sitl/world/shared.py)."""
+        only when k is past the lease (uqh_sitl/world/shared.py). Within the lease it
+        reads the hub's answers every 16th step only (no contact can be among them;
+        the others' positions for the rangefinder are then at most 64 ms older)."""
+        if k <= self.free_until - BATCH and k & 15:
+            return False
         self._drain(False, running, poll_s)
         while True:
             hit = self._take()
@@ -120,8 +135,13 @@ class WorldLink:
                 return hit
             if k <= self.free_until:
                 return False
+            self.flush()
             if not self._drain(True, running, poll_s):
                 return None
 
     def close(self) -> None:
+        try:
+            self.flush()              # where it was last: its body stays there
+        except WorldClosed:
+            pass
         self.sock.close()
