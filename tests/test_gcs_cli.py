@@ -282,8 +282,11 @@ def test_fly_stops_its_processes_and_removes_its_folder_on_ctrl_c_kill_and_hangu
             if "progress" in line:
                 flying.add(line.split(":")[0])
         tree = _descendants(p.pid)              # the simulators and autopilots (and their ground stations)
-        pairs = [c for c in tree if _children(c) == []]
-        assert len(pairs) == 2 * count and len(tree) == (2 if count == 1 else 3 * count), tree
+        # a fleet's one world: its hub, stopped with the rest
+        hubs = [c for c in tree if "uqh_sitl.runner.worldhub" in open(f"/proc/{c}/cmdline").read()]
+        assert len(hubs) == (0 if count == 1 else 1), tree
+        pairs = [c for c in tree if _children(c) == [] and c not in hubs]
+        assert len(pairs) == 2 * count and len(tree) == (2 if count == 1 else 3 * count + 1), tree
         args = [a for c in pairs for a in open(f"/proc/{c}/cmdline").read().split("\0")]
         folders = {a for a in args if "uqh-fly-" in a and "/" in a and not a.endswith(".csv")}
         assert len(folders) == count and all(os.path.isdir(f) for f in folders), folders
