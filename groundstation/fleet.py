@@ -213,7 +213,8 @@ class WorldHub:
                 self.lines.append(line.rstrip("\n"))
                 first.set()
             first.set()
-        threading.Thread(target=read, daemon=True).start()
+        self.reader = threading.Thread(target=read, daemon=True)
+        self.reader.start()
         first.wait(timeout_s)
         self.address = parse_world_line(self.lines[0]) if self.lines else None
         if self.address is None:
@@ -229,6 +230,11 @@ class WorldHub:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait(timeout=5)
+        self.reader.join(timeout=2.0)
+
+    def warnings(self) -> list:
+        """The hub's warnings (a body faster than its leases' bound)."""
+        return [ln for ln in self.lines if "warning" in ln]
 
 
 def fly_fleet(scenarios, out: Path, count: int, first: int, speed: str = "max", seed: int = 0,
@@ -276,6 +282,8 @@ def fly_fleet(scenarios, out: Path, count: int, first: int, speed: str = "max", 
         raise
     finally:
         hub.stop()
+    for line in hub.warnings():
+        print(f"uqh-gcs: {line}", file=sys.stderr)
     wall = time.perf_counter() - wall0
     for v in fleet:
         for th in v.readers:

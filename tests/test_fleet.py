@@ -142,6 +142,9 @@ def test_a_fleet_spreads_the_lockstep_pairs_over_the_cores(monkeypatch, tmp_path
 
         def stop(self):
             hubs[-1][1] = "stopped"
+
+        def warnings(self):
+            return []
     monkeypatch.setattr(fleet.subprocess, "Popen", Done)
     monkeypatch.setattr(fleet, "WorldHub", Hub)
     monkeypatch.setattr(fleet, "busy_port", lambda n: None)

@@ -90,6 +90,15 @@ def test_the_contact_is_in_3d_and_a_vehicle_above_another_is_no_contact():
     assert ans["m0"].touched == 2 and ans["m0"].distance_m == pytest.approx(math.sqrt(0.12))
 
 
+def test_a_body_faster_than_the_leases_bound_is_noted():
+    w = _world()                                         # 50 m/s: 0.2 m a step
+    _step(w, 0, [(0.0, 0.0, 0.0), (0.3, 0.0, 0.0)])
+    _step(w, 1, [(0.0, 0.0, 0.19), (0.3, 0.0, 0.0)])
+    assert w.too_fast == {}
+    _step(w, 2, [(0.0, 0.0, 0.19), (0.3, 0.0, 0.5)])
+    assert w.too_fast == {2: 2}
+
+
 def test_no_one_is_judged_before_every_member_has_reported_the_step_and_one_gone_stays_put():
     w = _world(3)
     assert w.report("m0", 0, 0.0, 0.0, 0.0) == [] and w.report("m1", 0, 9.0, 0.0, 0.0) == []

@@ -160,6 +160,9 @@ def main(argv=None) -> int:
     try:
         hub.run()
     finally:
+        for sysid, k in hub.world.too_fast.items():
+            print(f"uqh-sitl world: warning: system {sysid} moved faster than {hub.world.v_max:g} m/s at step {k}: "
+                  f"a contact with it may have been missed")
         cpu = time.process_time()
         print(f"uqh-sitl world: stopped at step {hub.world.k} ({cpu:.2f} CPU s): " +
               ", ".join(f"system {m.sysid} at step {m.r}" for m in hub.world.members.values()), flush=True)

@@ -130,6 +130,7 @@ class SharedWorld:
         self.origin: GeoOrigin | None = None
         self.started = False      # step 0 released: no more joins
         self.k = 0                # the step being gathered
+        self.too_fast: dict = {}  # system id -> the first step it moved faster than v_max
 
     def join(self, key, sysid: int, dt_us: int, radius_m: float, home, group: str = "") -> None:
         """A new member at step 0; ValueError saying why it is refused."""
@@ -189,10 +190,13 @@ class SharedWorld:
 
     def _judge(self, j: int) -> list:
         members = list(self.members.values())
+        step_m = self.v_max * self.dt_us / 1e6
         for m in members:                 # everyone's position at j (one gone: where it was last)
             while m.ahead and m.ahead[0][0] <= j:
-                m.pos = m.ahead.pop(0)[1]
-        per_step = 2.0 * self.v_max * self.dt_us / 1e6
+                before, m.pos = m.pos, m.ahead.pop(0)[1]
+                if before is not None and math.dist(before, m.pos) > step_m and m.sysid not in self.too_fast:
+                    self.too_fast[m.sysid] = j       # the leases' bound broken: a contact may be missed
+        per_step = 2.0 * step_m
         out = []
         for key, m in self.members.items():
             if not m.live:
