@@ -96,7 +96,12 @@ def test_mission_current_state_total_and_mode_as_arducopter():
     assert current() == (0, 0, mav.MISSION_STATE_NO_MISSION, 0)
     items = v.mission(v.item(TAKEOFF, alt=10.0), v.item(W, 0, 0, 10.0), v.item(W, 30, 0, 10.0))
     assert v.upload(items) == mav.MAV_MISSION_ACCEPTED
-    assert current() == (1, 3, mav.MISSION_STATE_NOT_STARTED, 0)
+    # seq 0 while no NAV command is loaded (AP_Mission::get_current_nav_index); an item
+    # made current is reported before the start (dronekit's commands.next)
+    assert current() == (0, 3, mav.MISSION_STATE_NOT_STARTED, 0)
+    assert v.command(mav.MAV_CMD_DO_SET_MISSION_CURRENT, 2) == mav.MAV_RESULT_ACCEPTED
+    assert current() == (2, 3, mav.MISSION_STATE_NOT_STARTED, 0)
+    assert v.command(mav.MAV_CMD_DO_SET_MISSION_CURRENT, 1) == mav.MAV_RESULT_ACCEPTED
     assert v.set_mode("AUTO") == mav.MAV_RESULT_ACCEPTED
     assert v.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
     fly_until_reached(v, 1, 30)

@@ -249,13 +249,15 @@ class Streams(MessageBuilder):
                                                       _LANDED.get(st.landed_state, mav.MAV_LANDED_STATE_UNDEFINED))
 
     def mission_current(self):
-        """As GCS_MAVLINK::send_mission_current: total the items without home (the last
-        one's seq), mission_state from AP_Mission's state (never PAUSED: ArduPilot has no
-        such state), mission_mode 1 in AUTO only (Copter's current_mode_requires_mission)."""
+        """As GCS_MAVLINK::send_mission_current: seq 0 while no NAV command is loaded (an
+        upload not yet started nor made current: AP_Mission::get_current_nav_index), total
+        the items without home (the last one's seq), mission_state from AP_Mission's state
+        (never PAUSED: ArduPilot has no such state), mission_mode 1 in AUTO only (Copter's
+        current_mode_requires_mission)."""
         fs = self._st()
         nav = fs.nav
         n = nav.mission_count
-        seq = seq_of(nav.mission_index) if n else 0
+        seq = seq_of(nav.mission_index) if n and nav.mission_loaded else 0
         if n == 0:
             state = mav.MISSION_STATE_NO_MISSION
         elif fs.mission_completed:

@@ -43,6 +43,7 @@ class MissionSequencer:
         self.nav_commands = dict(nav_commands or {})   # NAV command -> (start, verify): AUTO's
         self.items: list[MissionItem] = []
         self.index = 0             # the current NAV command (MISSION_CURRENT)
+        self.loaded = False        # a NAV command is loaded: started, or made current, since the upload
         self.cmd: MissionItem | None = None   # ... itself (kept when the list is replaced)
         self.active = False        # an item is being flown (AUTO, armed)
         self.completed = False     # flown past the end (AUTO entered again starts over)
@@ -64,6 +65,7 @@ class MissionSequencer:
         self.items = list(items)
         self.index = 0
         self.active = self.active and self.cmd is not None   # the command in flight may finish
+        self.loaded = self.active
         self.orphan = self.active
         self.prev_wp = None
         self.pending = []
@@ -86,6 +88,7 @@ class MissionSequencer:
         else:
             self.join = False
         self.active = True
+        self.loaded = True
         self.completed = False
         self.orphan = False
         self.prev_wp = None

@@ -24,6 +24,7 @@ class NavSnapshot:
     mission_index: int         # the current mission item (core index, 0-based)
     mission_count: int
     mission_active: bool
+    mission_loaded: bool       # started or made current since the upload (MISSION_CURRENT: 0 if not)
     home: tuple                # (x, y, z) ENU m
     speed_mps: float           # the speed commanded now
     no_path: bool
@@ -40,7 +41,7 @@ def snapshot_of(nav) -> NavSnapshot:
     seq = nav.seq
     return NavSnapshot(c.t, nav.mode, MODES[nav.mode].sub_state(c), nav.armed, nav.landed, tgt,
                        tgt if isinstance(tgt, FlyLeg) else None, c.yaw, seq.index, len(seq.items), seq.active,
-                       nav.home, c.speed_mps, nav.no_path, fs.gcs_active, fs.batt_level, fs.ekf_active,
+                       seq.loaded, nav.home, c.speed_mps, nav.no_path, fs.gcs_active, fs.batt_level, fs.ekf_active,
                        fs.fence.breaches)
 
 

@@ -99,6 +99,7 @@ def make_current(ctx: NavContext, index: int) -> bool:
         seq.start(ctx, index)
     else:
         seq.index = index
+        seq.loaded = True
         seq.prev_wp = None
         seq.completed = False
     return True
