@@ -68,6 +68,7 @@ class FlightStatus:
     battery: BatteryState | None  # the simulator's battery measurement, if it sends one
     imu: ImuSample | None       # the simulator's IMU sample, if it sends one
     proximity: object = None    # the last proximity scan (common.messages.ProximityScan), if any
+    oa_db: object = None        # the obstacle database's live points (common.messages.OaDbItems), if sensing
 
     @property
     def armed(self) -> bool:
@@ -241,7 +242,7 @@ class FlightStack:
                 snapshot_of(nav), nav.m, nav.seq.completed, nav.cfg.takeoff_alt_m,
                 _copy(self.guidance.status), _copy(self.guidance.sp), _copy(self.control.status), self.pwm,
                 bool(self.obstacles), self.avoiding, self.safety_acting, self.battery, self.imu,
-                self.sensed.scan)
+                self.sensed.scan, self.sensed.db.items(self.t) if self._sensing and self.t is not None else None)
         return st
 
     # -- configuration ---------------------------------------------------------------------

@@ -190,7 +190,7 @@ _SPECS += [
 # (endpoint/streams.py GROUPS): applied at boot and reboot; REQUEST_DATA_STREAM sets
 # them live without storing them, as ArduCopter does
 SR_DEFAULTS = {"RAW_SENS": 1, "EXT_STAT": 1, "RC_CHAN": 1, "RAW_CTRL": 0, "POSITION": 10, "EXTRA1": 10,
-                "EXTRA2": 4, "EXTRA3": 1, "PARAMS": 0, "ADSB": 0}
+                "EXTRA2": 4, "EXTRA3": 1, "PARAMS": 0, "ADSB": 5}
 for _n in range(4):
     _SPECS += [ParamSpec(f"SR{_n}_{_g}", _d, int, f"link {_n} stream rate of the {_g} group (Hz)", 0, 50)
                for _g, _d in SR_DEFAULTS.items()]
@@ -434,6 +434,9 @@ _AC_SPECS += [
         safe=(0, 10000), acts=True),
     _ac("OA_DB_EXPIRE", 10, "INT8", "obstacle database: a point is forgotten this long after it was last seen (s)",
         0, 127, safe=(0, 127), acts=True),
+    _ac("OA_DB_OUTPUT", 2, "INT8", "obstacle database points sent to ground stations as ADSB_VEHICLE \"OA_DB\": "
+        "0 none, 1 high importance only, 2 high and normal, 3 all; uqh's points are normal (ArduCopter's "
+        "default 1 sends none of its proximity points)", 0, 3, safe=(0, 3), acts=True),
 ]
 
 # ArduCopter's parameters that uqh already served (above) and that act: their MAVLink

@@ -52,7 +52,7 @@ def test_request_message_serves_every_message_the_vehicle_streams():
                                       mav.MAVLINK_MSG_ID_SCALED_PRESSURE]:
         if mid in (mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, mav.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT,
                    mav.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, mav.MAVLINK_MSG_ID_OBSTACLE_DISTANCE,
-                   mav.MAVLINK_MSG_ID_DISTANCE_SENSOR):
+                   mav.MAVLINK_MSG_ID_DISTANCE_SENSOR, mav.MAVLINK_MSG_ID_ADSB_VEHICLE):
             continue                       # need a target / a leg: below (a proximity scan: test_sensed.py)
         request(v, mid)
     # before a target exists: not yet available, as the spec says

@@ -27,6 +27,7 @@ import numpy as np
 
 from ..common.frames import sector_bearing_enu
 from ..common.geometry import Circle, Polygon, convex_hull
+from ..common.messages import OaDbItems
 from .zones import SafetyZones
 
 LONE_RADIUS_M = 0.5      # a lone return: a circle this big, depth_m / 2 behind the return
@@ -60,6 +61,8 @@ class ObstacleDatabase:
         self.history: list = []        # every point stored (ENU), up to HISTORY_MAX (reports)
         self._shapes_key = None
         self._shapes: list = []
+        self._items_key = None
+        self._items = None
 
     def _alloc(self, n: int) -> None:
         self.p = np.zeros((n, 2))       # the points, ENU (m)
@@ -95,6 +98,19 @@ class ObstacleDatabase:
 
     def points(self, t: float) -> np.ndarray:
         return self.p[self.alive(t)]
+
+    def items(self, t: float) -> OaDbItems:
+        """The live points as telemetry sends them (ADSB_VEHICLE "OA_DB"), built again
+        only when a point was stored, refreshed, moved or expired."""
+        alive = self.alive(t)
+        key = (self.version, self.t.tobytes(), alive.tobytes())
+        if key != self._items_key:
+            idx = np.nonzero(alive)[0]
+            self._items_key = key
+            self._items = OaDbItems(t, tuple(idx.tolist()), tuple(self.p[idx, 0].tolist()),
+                                    tuple(self.p[idx, 1].tolist()), tuple(self.w[idx].tolist()),
+                                    tuple(self.t[idx].tolist()))
+        return self._items
 
     def __len__(self) -> int:
         return int(np.isfinite(self.t).sum())

@@ -80,6 +80,20 @@ class ProximityScan:
     body_frd: bool = True
 
 
+@dataclass(frozen=True, slots=True)
+class OaDbItems:
+    """The obstacle database's live points (avoidance/obstacle_db.py) at sim time t, for
+    telemetry (ADSB_VEHICLE "OA_DB", endpoint/proximity_messages.py): per point its slot
+    (its id while it lives), ENU position (m), radius (m: the half-width of the beam that
+    saw it there) and when it was last seen (s)."""
+    t: float
+    slot: tuple
+    x_m: tuple
+    y_m: tuple
+    radius_m: tuple
+    seen_s: tuple
+
+
 # -- navigation -> guidance: what to fly now ------------------------------------------
 class NavTarget:
     """Base of the navigator's targets; guidance tells a new target by identity."""

@@ -25,7 +25,7 @@ GROUPS = {
     "EXTRA3": (M.MAVLINK_MSG_ID_SYSTEM_TIME, M.MAVLINK_MSG_ID_BATTERY_STATUS, M.MAVLINK_MSG_ID_EKF_STATUS_REPORT,
                M.MAVLINK_MSG_ID_VIBRATION),
     "PARAMS": (),        # the parameter list has its own pacing (parameters.py)
-    "ADSB": (),
+    "ADSB": (M.MAVLINK_MSG_ID_ADSB_VEHICLE,),   # the obstacle database's points (callsign "OA_DB")
 }
 # uqh's defaults for SRn_* (Hz, params.py): the rates of the contract; ArduCopter's
 # are 0 (its ground stations ask for streams at connect, as MAVProxy and Mission Planner do)

@@ -91,6 +91,7 @@ class Streams(MessageBuilder):
             M.MAVLINK_MSG_ID_SCALED_PRESSURE: i.scaled_pressure,
             M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE: px.obstacle_distance,
             M.MAVLINK_MSG_ID_DISTANCE_SENSOR: px.distance_sensor,
+            M.MAVLINK_MSG_ID_ADSB_VEHICLE: px.adsb_vehicle,
         }
         self.streamable = [mid for mid in self._builders
                            if mid not in (M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)]
