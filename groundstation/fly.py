@@ -473,7 +473,7 @@ def _follow(gcs: Gcs, plan: Plan, flight: Flight, procs, connected: bool) -> tup
     prog = Progress(scn.path, scn.speed)
     obstacles = None
     if connected and scn.obstacles:
-        obstacles = World(scn.obstacles)
+        obstacles = World(scn.obstacles, motion=scn.motion)
     last_t, last_t_wall = None, time.monotonic()
     try:
         while True:
@@ -499,7 +499,8 @@ def _follow(gcs: Gcs, plan: Plan, flight: Flight, procs, connected: bool) -> tup
             if flight.track:
                 _, x, y = flight.track[-1][:3]
                 prog.show(x, y, gcs.mode_name(), flight.t())
-                if obstacles is not None and float(obstacles.clearance([x], [y]).min()) < BODY_RADIUS_M:
+                t_sim = flight.sim_t or 0.0            # where a moving obstacle is (the simulator's time)
+                if obstacles is not None and float(obstacles.clearance([x], [y], [t_sim]).min()) < BODY_RADIUS_M:
                     return Outcome.COLLISION, f"the vehicle touched an obstacle at ({x:.1f}, {y:.1f})"
             if flight.landed:
                 if flight.land_seq in gcs.reached and flight.last_wp in gcs.reached:

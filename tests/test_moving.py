@@ -109,3 +109,103 @@ def test_a_pymavlink_client_receives_the_oa_db_points_of_an_obstacle_the_simulat
         x, y = origin.to_enu(m.lat / 1e7, m.lon / 1e7)
         assert abs(math.hypot(x - 15.0, y) - 2.0) < 0.3, (x, y)      # on the circle the sensor sees
         assert m.emitter_type == 255 and 0 < m.squawk < 100
+
+
+# -- 2. moving obstacles in the world ------------------------------------------------------------------
+from autopilot.common.geometry import Circle, Polygon  # noqa: E402
+from uqh_sitl.scenarios.scenario import ScenarioError, parse_scenario  # noqa: E402
+from uqh_sitl.world.motion import Motion  # noqa: E402
+from uqh_sitl.world.obstacles import World  # noqa: E402
+from uqh_sitl.world.rangefinder import Rangefinder  # noqa: E402
+
+
+def _mscn(*entries, **over):
+    d = {"start": [0, 0], "path": [[0, 0], [120, 0]], "speed": 5, "obstacles": list(entries)}
+    d.update(over)
+    return parse_scenario(d)
+
+
+def test_a_moving_obstacle_is_parsed_with_its_motion_and_stays_unknown():
+    scn = _mscn({"circle": {"center": [60, -20], "radius": 2}, "known": False, "velocity_mps": [0, 2]},
+                {"polygon": [[0, 30], [4, 30], [4, 34], [0, 34]], "known": False,
+                 "path": [[50, 40], [50, 10]], "speed_mps": 2.5},
+                {"circle": {"center": [90, 30], "radius": 3}})
+    assert scn.unknown == frozenset({0, 1}) and set(scn.motion) == {0, 1}
+    assert scn.known_obstacles == [scn.obstacles[2]]
+    assert scn.motion[0].offset_at(5.0) == (0.0, 10.0)
+    # the polygon's centre (2, 32) at (50, 40) at t = 0, at (50, 10) after 12 s, back at 24 s
+    assert np.allclose(scn.motion[1].offset_at(0.0), (48.0, 8.0))
+    assert np.allclose(scn.motion[1].offset_at(12.0), (48.0, -22.0))
+    assert np.allclose(scn.motion[1].offset_at(18.0), (48.0, -7.0))
+    assert np.allclose(scn.motion[1].offset_at(24.0), (48.0, 8.0))
+    assert np.allclose(scn.motion[1].offset(np.array([0.0, 12.0, 18.0]))[1], [8.0, -22.0, -7.0])
+    assert np.allclose(scn.motion[1].velocity(18.0), (0.0, 2.5))
+
+
+@pytest.mark.parametrize("entry, msg", [
+    ({"velocity_mps": [0, 2]}, "obstacles[0].velocity_mps: a moving obstacle must be known: false (a fence cannot move)"),
+    ({"known": False, "velocity_mps": [3, 1]}, "obstacles[0].velocity_mps: 3.16228 m/s is faster than 3 m/s"),
+    ({"known": False, "path": [[1, 2], [3, 4]], "speed_mps": 3.5},
+     "obstacles[0].speed_mps: 3.5 is out of range (0 < value <= 3)"),
+    ({"known": False, "path": [[1, 2], [3, 4]]},
+     "obstacles[0].path: a back-and-forth needs path: [[x, y], [x, y]] and speed_mps"),
+    ({"known": False, "path": [[1, 2]], "speed_mps": 1}, "obstacles[0].path: expected two points"),
+    ({"known": False, "path": [[1, 2], [1, 2]], "speed_mps": 1}, "obstacles[0].path: its two points are the same"),
+    ({"known": False, "velocity_mps": [1, 0], "speed_mps": 1},
+     "obstacles[0].velocity_mps: give velocity_mps, or path and speed_mps, not both"),
+    ({"known": False, "velocity_mps": "fast"}, "obstacles[0].velocity_mps: expected [x, y] in metres"),
+])
+def test_a_moving_obstacle_is_validated_with_one_line_naming_the_key(entry, msg):
+    with pytest.raises(ScenarioError) as e:
+        _mscn({"circle": {"center": [60, 20], "radius": 2}, **entry})
+    assert str(e.value).startswith(msg) and "\n" not in str(e.value)
+
+
+def test_a_start_inside_a_moving_obstacle_at_t0_is_refused():
+    with pytest.raises(ScenarioError, match="start: .* inside obstacles\\[0\\]"):
+        _mscn({"circle": {"center": [60, 20], "radius": 2}, "known": False, "path": [[0, 0], [0, 20]],
+               "speed_mps": 1})
+
+
+def test_the_world_checks_a_moving_obstacle_where_it_is_at_the_sim_time():
+    c = Circle((50.0, -20.0), 2.0)
+    w = World([c, Polygon(((0, 30), (4, 30), (4, 34), (0, 34)))], 0.2, motion={0: Motion(velocity_mps=(0.0, 2.0))})
+    assert not w.collided(50.0, 0.0, 0.0) and w.collided(50.0, 0.0, 10.0) and not w.collided(50.0, 0.0, 12.0)
+    assert w.collided(2.0, 32.0, 10.0)                                   # the static one as before
+    cl = w.clearance([50.0, 50.0, 50.0], [0.0, 0.0, 0.0], [0.0, 10.0, 9.0])
+    assert np.allclose(cl, [18.0, 0.0, 0.0])
+    assert np.allclose(w.clearance([50.0], [0.0], [8.0]), [2.0])
+    assert w.at(10.0)[0] == Circle((50.0, 0.0), 2.0) and w.at(10.0)[1] is w.obstacles[1]
+
+
+def test_the_rangefinder_sees_a_moving_obstacle_where_it_is_at_the_scan_time():
+    wall = Polygon(((10.0, -1.0), (12.0, -1.0), (12.0, 1.0), (10.0, 1.0)))
+    tree = Circle((20.0, 5.0), 1.0)
+    rf = Rangefinder([wall, tree], motion={0: Motion(velocity_mps=(2.0, 0.0)), 1: Motion(velocity_mps=(0.0, -1.0))})
+    still = Rangefinder([wall, tree])
+    east = 0.0                                                    # heading east: sector 0 along +x
+    assert rf.cast(0.0, 0.0, east, 0.0)[0] == pytest.approx(still.cast(0.0, 0.0, east)[0])
+    assert rf.cast(0.0, 0.0, east, 3.0)[0] == pytest.approx(16.0, abs=1e-6)     # the wall 6 m farther
+    # the tree (20, 5) -> (20, 0) at t = 5 s; the wall by then at 20..22: the tree's near side 19 m
+    assert rf.cast(0.0, 0.0, east, 5.0)[0] == pytest.approx(19.0, abs=1e-6)
+    assert still.cast(0.0, 0.0, east, 5.0)[0] == pytest.approx(10.0, abs=1e-6)
+
+
+@pytest.mark.flight
+def test_the_report_keeps_the_motion_and_measures_the_clearance_where_the_obstacle_was(tmp_path):
+    import yaml
+    from uqh_sitl.evaluation.report import write_report
+    from uqh_sitl.runner.run import run_scenario
+    scn = _mscn({"circle": {"center": [60, 30], "radius": 2}, "known": False, "velocity_mps": [0, 2.5]},
+                {"polygon": [[40, -30], [44, -30], [44, -26], [40, -26]], "known": False,
+                 "path": [[90, -30], [90, -10]], "speed_mps": 1.5}, duration=20)
+    res = run_scenario(scn, seed=0)
+    summary = write_report(res, tmp_path)
+    again = parse_scenario(yaml.safe_load((tmp_path / "scenario.yaml").read_text()))
+    assert again.motion[0] == scn.motion[0] and again.unknown == scn.unknown
+    assert np.allclose(again.motion[1].ends, scn.motion[1].ends)
+    ts = (np.arange(len(res.xs)) + 1) * 0.004
+    moving = float(World(scn.obstacles, motion=scn.motion).clearance(res.xs, res.ys, ts).min())
+    drawn = float(World(scn.obstacles).clearance(res.xs, res.ys).min())
+    assert summary["min_clearance_m"] == pytest.approx(moving) and abs(moving - drawn) > 1.0
+    assert (tmp_path / "path.png").stat().st_size > 10000

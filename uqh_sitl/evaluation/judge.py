@@ -113,6 +113,22 @@ def obstacle_geometry(o, grow_m: float = 0.0):
     return g.buffer(grow_m, quad_segs=QUAD_SEGS) if grow_m else g
 
 
+def static_obstacles(scn) -> list:
+    """The obstacles that do not move: the zones and the reference route are theirs (a
+    moving obstacle, docs/contract.md §6, is judged by the clearance alone)."""
+    motion = getattr(scn, "motion", {})
+    return [o for i, o in enumerate(scn.obstacles) if i not in motion]
+
+
+def _at_rest(motion, xs, ys, t):
+    """The positions as seen from a moving obstacle drawn where the scenario draws it:
+    each minus the obstacle's offset at its time (the same distances)."""
+    if motion is None:
+        return xs, ys
+    dx, dy = motion.offset(t)
+    return xs - dx, ys - dy
+
+
 def obstacle_distance_m(o, xs, ys) -> np.ndarray:
     """Distance from each point to the obstacle's true shape (0 inside), vectorised."""
     xs = np.asarray(xs, dtype=float)
@@ -311,7 +327,7 @@ class Reference:
 def reference_route(scn, margin_m: float = 5.0, zones: Zones | None = None) -> Reference:
     """The shortest route start -> path[1] -> ... -> goal around the zones, waypoints in
     a zone replaced by their nearest safe point (see the module docstring)."""
-    zones = zones or Zones(scn.obstacles, margin_m)
+    zones = zones or Zones(static_obstacles(scn), margin_m)
     targets, in_zone = [tuple(map(float, scn.start))], []
     for p in scn.path[1:]:
         inz = zones.inside(*p)
@@ -616,7 +632,7 @@ def judge(scn, xs, ys, zs=None, t=None, wp_radius=2.0, margin=5.0, speed=None, a
     n = len(xs)
     t = np.asarray(t, dtype=float) if t is not None else (np.arange(n) + 1) * dt_s
     speed = float(speed if speed is not None else scn.speed)
-    zones = zones or Zones(scn.obstacles, margin, gap_m)
+    zones = zones or Zones(static_obstacles(scn), margin, gap_m)
     ref = ref or reference_route(scn, margin, zones)
     zs = np.asarray(zs, dtype=float) if zs is not None else None
     st = state if state is not None else FlightState.from_positions(t, xs, ys, zs)
@@ -625,7 +641,8 @@ def judge(scn, xs, ys, zs=None, t=None, wp_radius=2.0, margin=5.0, speed=None, a
         reasons.append(f"outcome {outcome}")
 
     # clearance and collision
-    clear = [obstacle_distance_m(o, xs, ys) for o in scn.obstacles]
+    clear = [obstacle_distance_m(o, *_at_rest(getattr(scn, "motion", {}).get(i), xs, ys, t))
+             for i, o in enumerate(scn.obstacles)]
     clearance_m = [float(c.min()) if n else _INF for c in clear]
     cmin = np.min(np.vstack(clear), axis=0) if clear and n else np.full(n, _INF)
     min_clear = float(cmin.min()) if n else _INF

@@ -32,8 +32,9 @@ def summarize(res) -> dict:
     a = np.array([r[:12] for r in res.rows], dtype=float).reshape(-1, 12)
     xs = np.asarray(res.xs)
     ys = np.asarray(res.ys)
-    world = World(scn.obstacles)
-    clearance = float(world.clearance(xs, ys).min()) if scn.obstacles and len(xs) else None
+    world = World(scn.obstacles, motion=getattr(scn, "motion", None))
+    ts = (np.arange(len(xs)) + 1) * 0.004           # each position's sim time (after its 4 ms step)
+    clearance = float(world.clearance(xs, ys, ts).min()) if scn.obstacles and len(xs) else None
     # cross-track over the path-following flight: airborne, from the first horizontal
     # motion until the goal
     path = scn.path

@@ -11,6 +11,35 @@ import numpy as np
 
 from autopilot.common.geometry import Circle, inflate_obstacle
 
+from ..world.motion import centre_of, placed
+
+
+def _moving_obstacle(ax, o, mo, a, labelled) -> None:
+    """A moving obstacle: the track of its centre over the flight (dotted), its outline at
+    t = 0 (faint) and where it was when the vehicle came closest to it (hatched, its time
+    in the legend)."""
+    from matplotlib.patches import Polygon as MplPolygon
+    t = a[:, 0] if len(a) else np.zeros(1)
+    cx, cy = centre_of(o)
+    dx, dy = mo.offset(t)
+    ax.plot(cx + dx, cy + dy, ":", color="saddlebrown", lw=1.0,
+            label="Moving obstacle's track" if "track" not in labelled else None)
+    labelled.add("track")
+    if len(a):
+        from ..world.obstacles import World
+        k = int(np.argmin(World([o], motion={0: mo}).clearance(a[:, 1], a[:, 2], t)))
+    else:
+        k = 0
+    for when, style in ((0.0, dict(fill=False, ec="saddlebrown", ls="--", lw=0.8)),
+                        (float(t[k]), dict(fc="tab:orange", ec="saddlebrown", hatch="xx", alpha=0.8))):
+        v = placed(o, mo, when).vertices
+        label = None
+        if when > 0.0 or k == 0:
+            label = f"Moving obstacle (at t={when:.1f} s, closest)"
+        elif "t0" not in labelled:
+            label, _ = "Moving obstacle at t=0", labelled.add("t0")
+        ax.add_patch(MplPolygon(v, closed=True, label=label, **style))
+
 
 def plot_report(scn, a, out: Path, margin: float = 5.0, Ts: float = 1.0, crash: dict | None = None,
                 sensed_points=(), sensed_shapes=()) -> None:
@@ -23,8 +52,12 @@ def plot_report(scn, a, out: Path, margin: float = 5.0, Ts: float = 1.0, crash: 
 
     fig, ax = plt.subplots(figsize=(7, 5.2))
     unknown = getattr(scn, "unknown", frozenset())
+    motion = getattr(scn, "motion", {})
     labelled = set()
     for i, o in enumerate(scn.obstacles):
+        if i in motion:
+            _moving_obstacle(ax, o, motion[i], a, labelled)
+            continue
         verts = o.vertices if not isinstance(o, Circle) else None
         # an obstacle the vehicle was not told about (known: false) is drawn hatched
         kind = "Unknown obstacle (sensed)" if i in unknown else "Obstacle"

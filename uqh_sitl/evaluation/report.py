@@ -12,6 +12,8 @@ import yaml
 
 from autopilot.common.geometry import Circle
 
+from ..world.motion import centre_of
+
 from .metrics import path_xtrack, summarize  # noqa: F401 (path_xtrack: the report's public name)
 from .plots import plot_report
 
@@ -40,7 +42,8 @@ def write_report(res, out_dir, plots: bool = True) -> dict:
     geo = {"name": scn.name, "home": {"lat": scn.home[0], "lon": scn.home[1], "alt": scn.home[2]},
            "start": list(scn.start), "altitude": scn.altitude, "speed": scn.speed,
            "path": _path_entries(scn), "duration": scn.duration,
-           "obstacles": [_obstacle_entry(o, scn.is_known(i)) for i, o in enumerate(scn.obstacles)]}
+           "obstacles": [_obstacle_entry(o, scn.is_known(i), getattr(scn, "motion", {}).get(i))
+                         for i, o in enumerate(scn.obstacles)]}
     tmp = out / ".scenario.yaml.tmp"
     tmp.write_text(yaml.safe_dump(geo, sort_keys=False))
     os.replace(tmp, out / "scenario.yaml")
@@ -51,12 +54,18 @@ def write_report(res, out_dir, plots: bool = True) -> dict:
     return summary
 
 
-def _obstacle_entry(o, known: bool) -> dict:
-    """An obstacle as the scenario format writes it (`known: false` kept)."""
+def _obstacle_entry(o, known: bool, motion=None) -> dict:
+    """An obstacle as the scenario format writes it (`known: false` and a motion kept)."""
     e = {"circle": {"center": list(o.center), "radius": o.radius}} if isinstance(o, Circle) \
         else {"polygon": [list(v) for v in o.vertices]}
     if not known:
         e["known"] = False
+    if motion is not None and motion.ends is None:
+        e["velocity_mps"] = list(motion.velocity_mps)
+    elif motion is not None:
+        cx, cy = centre_of(o)
+        e["path"] = [[cx + dx, cy + dy] for dx, dy in motion.ends]
+        e["speed_mps"] = motion.speed_mps
     return e
 
 

@@ -138,10 +138,10 @@ class Simulator:
         else:
             self.sim = SimSensors(self.vehicle, self.dt_us, seed=args.seed, home_alt_m=home[2], **over)
         self.wind = Wind(scn.wind_mean, scn.gust_std, scn.gust_tau, args.seed) if scn else Wind()
-        self.world = World(scn.obstacles if scn else [], self.vehicle.L_m)
+        self.world = World(scn.obstacles if scn else [], self.vehicle.L_m, motion=scn.motion if scn else None)
         # the rangefinder (OBSTACLE_DISTANCE with the sensor steps) when the world holds
         # an obstacle the autopilot is not told about
-        self.rangefinder = Rangefinder.for_vehicle(self.vehicle, scn.obstacles, args.seed) \
+        self.rangefinder = Rangefinder.for_vehicle(self.vehicle, scn.obstacles, args.seed, scn.motion) \
             if scn is not None and senses(scn) else None
         self.home = home
         self.link = UdpLink(args.autopilot, SIM_SYSID, 1)
@@ -293,7 +293,7 @@ class Simulator:
             k += 1
             self.stats["steps"] += 1
             x, y = s[0], s[1]
-            hit = self.world.collided(x, y)
+            hit = self.world.collided(x, y, t_next)
             if hit and not self.collided:
                 print(f"uqh-sitl: collision at t={t_next:.3f} s, ({x:.2f}, {y:.2f})", flush=True)
             self.collided |= hit

@@ -54,9 +54,9 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
     dt_us = exchange_period_us(exchange_hz)
     sim = SimSensors.for_scenario(scn, vehicle, dt_us, seed)
     wind = Wind(scn.wind_mean, scn.gust_std, scn.gust_tau, seed)
-    world = World(scn.obstacles, body_radius_m=vehicle.L_m)
+    world = World(scn.obstacles, body_radius_m=vehicle.L_m, motion=scn.motion)
     sensing = senses(scn) if proximity is None else proximity
-    rf = Rangefinder.for_vehicle(vehicle, scn.obstacles, seed) if sensing else None
+    rf = Rangefinder.for_vehicle(vehicle, scn.obstacles, seed, scn.motion) if sensing else None
     # mission and fence pass through the MAVLink items, as over the link
     origin = GeoOrigin(*scn.home)
     fs = flight_stack(params, obstacles_fence_items(scn.known_obstacles, origin), scenario_mission_items(scn, origin),
@@ -169,7 +169,7 @@ def run_scenario(scn: Scenario, seed: int = 0, params: Params | None = None,
             res.outcome = Outcome.CRASH
             k += 1
             break
-        if collided(x, y):
+        if collided(x, y, t_next):
             res.collided = True
             res.outcome = Outcome.COLLISION
             k += 1

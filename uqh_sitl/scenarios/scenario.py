@@ -14,6 +14,8 @@ import yaml
 
 from autopilot.common.geometry import Circle, Polygon, is_simple_polygon
 
+from ..world.motion import MAX_SPEED_MPS, Motion
+
 DEFAULT_HOME = (48.6656, 6.1557, 200.0)
 
 
@@ -50,6 +52,9 @@ class Scenario:
     # indices into `obstacles` of those with `known: false` (docs/contract.md §6): in the
     # simulator's world and collision check, never uploaded as fences (the vehicle senses them)
     unknown: frozenset = frozenset()
+    # index into `obstacles` -> uqh_sitl.world.motion.Motion of those that move
+    # (`velocity_mps`, or `path` and `speed_mps`; docs/contract.md §6): always unknown ones
+    motion: dict = field(default_factory=dict)
 
     @property
     def goal(self):
@@ -131,6 +136,36 @@ def _mapping(v, key, allowed):
     return v
 
 
+_MOTION_KEYS = {"velocity_mps", "path", "speed_mps"}
+
+
+def _motion(m: dict, key: str, shape, unknown: bool) -> Motion:
+    """A moving obstacle's keys -> Motion: `velocity_mps: [vx, vy]`, or `path: [[x, y],
+    [x, y]]` (its centre's two ends, at the first at t = 0) with `speed_mps`; at most
+    MAX_SPEED_MPS; only for an obstacle with known: false (a fence cannot move)."""
+    first = sorted(m)[0]
+    if not unknown:
+        raise ScenarioError(f"{key}.{first}: a moving obstacle must be known: false (a fence cannot move)")
+    if "velocity_mps" in m:
+        if set(m) != {"velocity_mps"}:
+            raise ScenarioError(f"{key}.velocity_mps: give velocity_mps, or path and speed_mps, not both")
+        vx, vy = _point(m["velocity_mps"], f"{key}.velocity_mps")
+        if math.hypot(vx, vy) > MAX_SPEED_MPS:
+            raise ScenarioError(f"{key}.velocity_mps: {math.hypot(vx, vy):g} m/s is faster than "
+                                f"{MAX_SPEED_MPS:g} m/s")
+        return Motion(velocity_mps=(vx, vy))
+    if set(m) != {"path", "speed_mps"}:
+        raise ScenarioError(f"{key}.{first}: a back-and-forth needs path: [[x, y], [x, y]] and speed_mps")
+    p = m["path"]
+    if not isinstance(p, list) or len(p) != 2:
+        raise ScenarioError(f"{key}.path: expected two points [[x, y], [x, y]], got {p!r}")
+    a, b = _point(p[0], f"{key}.path[0]"), _point(p[1], f"{key}.path[1]")
+    if a == b:
+        raise ScenarioError(f"{key}.path: its two points are the same")
+    v = _num(m["speed_mps"], f"{key}.speed_mps", 0.0, MAX_SPEED_MPS, lo_open=True)
+    return Motion.back_and_forth(shape, a, b, v)
+
+
 def parse_scenario(data, name: str = "scenario", source: str = "") -> Scenario:
     if not isinstance(data, dict):
         raise ScenarioError("scenario: expected a mapping of keys at the top level")
@@ -164,6 +199,7 @@ def parse_scenario(data, name: str = "scenario", source: str = "") -> Scenario:
         s.path_alt = [w[1] for w in wps]
         s.path_speed = [w[2] for w in wps]
     unknown = set()
+    moves = {}
     for i, o in enumerate(data.get("obstacles") or []):
         key = f"obstacles[{i}]"
         if isinstance(o, dict) and "known" in o:
@@ -171,10 +207,13 @@ def parse_scenario(data, name: str = "scenario", source: str = "") -> Scenario:
                 raise ScenarioError(f"{key}.known: expected true or false, got {o['known']!r}")
             if not o["known"]:
                 unknown.add(i)
-            o = {k: v for k, v in o.items() if k != "known"}
+        if isinstance(o, dict) and _MOTION_KEYS & set(o):
+            moves[i] = {k: o[k] for k in _MOTION_KEYS & set(o)}
+        if isinstance(o, dict):
+            o = {k: v for k, v in o.items() if k != "known" and k not in _MOTION_KEYS}
         if not isinstance(o, dict) or len(o) != 1:
             raise ScenarioError(f"{key}: expected 'polygon: [[x, y], ...]' or 'circle: {{center, radius}}'"
-                                " (and optionally known: false)")
+                                " (and optionally known: false, velocity_mps or path and speed_mps)")
         (kind, val), = o.items()
         if kind == "polygon":
             if not isinstance(val, list) or len(val) < 3:
@@ -192,6 +231,7 @@ def parse_scenario(data, name: str = "scenario", source: str = "") -> Scenario:
         else:
             raise ScenarioError(f"{key}: unknown obstacle type {kind!r}")
     s.unknown = frozenset(unknown)
+    s.motion = {i: _motion(m, f"obstacles[{i}]", s.obstacles[i], i in unknown) for i, m in moves.items()}
     if "wind" in data:
         w = _mapping(data["wind"], "wind", {"mean", "gust_std", "gust_tau"})
         s.wind_mean = _point(w.get("mean", [0, 0]), "wind.mean")
@@ -217,7 +257,8 @@ def parse_scenario(data, name: str = "scenario", source: str = "") -> Scenario:
                                        lo_open=True)
     for label, pt in [("start", s.start)] + [(f"path[{i}]", p) for i, p in enumerate(s.path)]:
         for j, o in enumerate(s.obstacles):
-            if o.contains(*pt):
+            dx, dy = s.motion[j].offset_at(0.0) if j in s.motion else (0.0, 0.0)
+            if o.contains(pt[0] - dx, pt[1] - dy):    # a moving one where it is at t = 0
                 raise ScenarioError(f"{label}: {list(pt)} is inside obstacles[{j}]")
     return s
 

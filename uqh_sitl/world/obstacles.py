@@ -1,17 +1,38 @@
-"""World truth: the un-inflated obstacles, collisions and clearance."""
+"""World truth: the un-inflated obstacles, collisions and clearance. An obstacle may
+move (uqh_sitl/world/motion.py, docs/contract.md §6): the checks then take the sim time
+and use where it is then; the static ones are checked exactly as without them."""
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from autopilot.common.geometry import Circle
 
+from .motion import placed
+
 
 class World:
-    def __init__(self, obstacles, body_radius_m: float = 0.2):
+    def __init__(self, obstacles, body_radius_m: float = 0.2, motion=None):
+        """motion: {index into obstacles: Motion} of the moving ones (None: all static)."""
         self.obstacles = list(obstacles)
         self.body = body_radius_m
-        polys = [o for o in self.obstacles if not isinstance(o, Circle)]
-        circles = [o for o in self.obstacles if isinstance(o, Circle)]
+        self.motion = dict(motion or {})
+        fixed = [o for i, o in enumerate(self.obstacles) if i not in self.motion]
+        # each moving obstacle: its shape where the scenario draws it, its motion, a circle
+        # round it (centre, radius) for a quick rejection, and a world of it alone
+        self._moving = []
+        for i in sorted(self.motion):
+            o = self.obstacles[i]
+            if isinstance(o, Circle):
+                c, R = o.center, o.radius
+            else:
+                v = np.asarray(o.vertices, dtype=float)
+                c = tuple(v.mean(axis=0).tolist())
+                R = float(np.hypot(v[:, 0] - c[0], v[:, 1] - c[1]).max())
+            self._moving.append((o, self.motion[i], c, R, World([o], body_radius_m)))
+        polys = [o for o in fixed if not isinstance(o, Circle)]
+        circles = [o for o in fixed if isinstance(o, Circle)]
         self._polys = [np.asarray(p.vertices, dtype=float) for p in polys]
         self._circ = np.array([[c.center[0], c.center[1], c.radius] for c in circles]).reshape(-1, 3)
         edges = []
@@ -24,19 +45,33 @@ class World:
         self._shapes = polys + circles
         self._ref = (0.0, 0.0)
         self._free2 = -1.0
+        if self._moving:
+            self.collided = self._collided_moving
 
-    def collided(self, x: float, y: float) -> bool:
-        """Vehicle body (a disk of body_radius) touches an obstacle.
+    def at(self, t: float) -> list:
+        """Every obstacle (scenario order) where it is at t."""
+        return [placed(o, self.motion.get(i), t) for i, o in enumerate(self.obstacles)]
 
-        Called every exchange step: after an exact clearance c is computed, nothing
-        can be touched before the vehicle has moved c - body from there, so most
-        calls are one distance check."""
+    def _collided_moving(self, x: float, y: float, t: float = 0.0) -> bool:
+        """`collided` of a world with moving obstacles: those where they are at t, then
+        the static ones."""
+        for o, mo, c, R, _ in self._moving:
+            dx, dy = mo.offset_at(t)
+            if math.hypot(x - dx - c[0], y - dy - c[1]) < R + self.body and o.distance(x - dx, y - dy) < self.body:
+                return True
+        return World.collided(self, x, y)
+
+    def collided(self, x: float, y: float, t: float = 0.0) -> bool:
+        """Vehicle body (a disk of body_radius) touches an obstacle (a moving one where it
+        is at sim time t). Called every exchange step: after an exact clearance c of the
+        static obstacles is computed, nothing of them can be touched before the vehicle
+        has moved c - body from there, so most calls are one distance check."""
         if not len(self._bbox):
             return False
         dx, dy = x - self._ref[0], y - self._ref[1]
         if dx * dx + dy * dy < self._free2:
             return False
-        c = float(self.clearance([x], [y])[0])
+        c = float(self._clearance_fixed([x], [y])[0])
         free = c - self.body
         if free > 0.5:
             self._ref = (x, y)
@@ -51,8 +86,20 @@ class World:
                 return True
         return False
 
-    def clearance(self, xs, ys) -> np.ndarray:
-        """Distance from each point to the nearest obstacle (0 inside), vectorised."""
+    def clearance(self, xs, ys, ts=None) -> np.ndarray:
+        """Distance from each point to the nearest obstacle (0 inside), vectorised; ts: the
+        sim time of each point (s), where the moving obstacles are then (None: t = 0)."""
+        out = self._clearance_fixed(xs, ys)
+        if self._moving:
+            xs = np.asarray(xs, dtype=float)
+            ys = np.asarray(ys, dtype=float)
+            ts = np.zeros(xs.shape) if ts is None else np.asarray(ts, dtype=float)
+            for _, mo, _, _, alone in self._moving:
+                dx, dy = mo.offset(ts)
+                out = np.minimum(out, alone._clearance_fixed(xs - dx, ys - dy))
+        return out
+
+    def _clearance_fixed(self, xs, ys) -> np.ndarray:
         xs = np.asarray(xs, dtype=float)
         ys = np.asarray(ys, dtype=float)
         out = np.full(xs.shape, np.inf)

@@ -12,6 +12,9 @@ quadratic); the obstacles within range are picked first by their bounding boxes.
 Noise (Gaussian, noise_m 1-sigma) and drop-outs (a sector without a reading, with
 probability dropout) come from their own seeded generator, so the other sensors'
 random streams are the same with or without the rangefinder.
+
+Moving obstacles (uqh_sitl/world/motion.py) are cast where they are at the scan's sim
+time: their edges and circles, offset, are stacked after the static ones for that scan.
 """
 from __future__ import annotations
 
@@ -25,7 +28,7 @@ from autopilot.mavlink.proximity import obstacle_distance_fields, scan_from_fiel
 class Rangefinder:
     def __init__(self, obstacles, range_m: float = 30.0, rate_hz: float = 10.0, sectors: int = 72,
                  increment_deg: float = 5.0, min_m: float = 0.2, noise_m: float = 0.0, dropout: float = 0.0,
-                 seed: int = 0, subrays: int = 5):
+                 seed: int = 0, subrays: int = 5, motion=None):
         if not (range_m > 0 and rate_hz > 0 and 0 < sectors <= 72 and increment_deg > 0):
             raise ValueError(f"rangefinder: range {range_m} m, rate {rate_hz} Hz, {sectors} sectors of "
                              f"{increment_deg} deg: each must be > 0 (at most 72 sectors)")
@@ -41,23 +44,41 @@ class Rangefinder:
         k = self.subrays
         self._ray_deg = (self.angles_deg[:, None] + ((np.arange(k) + 0.5) / k - 0.5)[None] * increment_deg).ravel()
         self._rng = np.random.default_rng([int(seed), 16])
-        polys = [o for o in obstacles if not isinstance(o, Circle)]
-        circles = [o for o in obstacles if isinstance(o, Circle)]
-        edges = [np.hstack([v, np.roll(v, -1, axis=0)]) for v in (np.asarray(p.vertices, dtype=float) for p in polys)]
-        self._edges = np.vstack(edges) if edges else np.zeros((0, 4))
-        self._ebox = np.column_stack([np.minimum(self._edges[:, 0], self._edges[:, 2]),
-                                      np.minimum(self._edges[:, 1], self._edges[:, 3]),
-                                      np.maximum(self._edges[:, 0], self._edges[:, 2]),
-                                      np.maximum(self._edges[:, 1], self._edges[:, 3])])
-        self._circ = np.array([[c.center[0], c.center[1], c.radius] for c in circles], dtype=float).reshape(-1, 3)
+        motion = dict(motion or {})
+        obstacles = list(obstacles)
+        fixed = [o for i, o in enumerate(obstacles) if i not in motion]
+        self._edges, self._circ = _edges_circles(fixed)
+        self._ebox = _boxes(self._edges)
+        # the moving ones: their edges and circles where the scenario draws them, and the
+        # motion of each edge's and circle's obstacle
+        moving = sorted(motion)
+        self._mv = [motion[i] for i in moving]
+        self._mv_edges, self._mv_circ = _edges_circles([obstacles[i] for i in moving])
+        self._mv_edge_of = np.array([j for j, i in enumerate(moving) if not isinstance(obstacles[i], Circle)
+                                     for _ in range(len(obstacles[i].vertices))], dtype=int)
+        self._mv_circ_of = np.array([j for j, i in enumerate(moving) if isinstance(obstacles[i], Circle)], dtype=int)
         self._next_us = 0
 
     @classmethod
-    def for_vehicle(cls, vehicle, obstacles, seed: int = 0) -> "Rangefinder":
-        """The rangefinder of the vehicle file (prx_*), seeing these obstacles."""
+    def for_vehicle(cls, vehicle, obstacles, seed: int = 0, motion=None) -> "Rangefinder":
+        """The rangefinder of the vehicle file (prx_*), seeing these obstacles (motion: the
+        moving ones', {index: Motion})."""
         return cls(obstacles, vehicle.prx_range_m, vehicle.prx_rate_hz, vehicle.prx_sectors,
                    vehicle.prx_increment_deg, vehicle.prx_min_m, vehicle.prx_noise_m, vehicle.prx_dropout, seed,
-                   vehicle.prx_subrays)
+                   vehicle.prx_subrays, motion)
+
+    def _geometry(self, t: float):
+        """(edges, their boxes, circles) to cast against at sim time t."""
+        if not self._mv:
+            return self._edges, self._ebox, self._circ
+        off = np.array([m.offset_at(t) for m in self._mv], dtype=float).reshape(-1, 2)
+        E, C = self._edges, self._circ
+        if len(self._mv_edges):
+            o = off[self._mv_edge_of]
+            E = np.vstack([E, self._mv_edges + np.hstack([o, o])])
+        if len(self._mv_circ):
+            C = np.vstack([C, self._mv_circ + np.hstack([off[self._mv_circ_of], np.zeros((len(self._mv_circ), 1))])])
+        return E, (_boxes(E) if len(self._mv_edges) else self._ebox), C
 
     def due(self, t_us: int) -> bool:
         """A scan is taken at t_us (every period_us of sim time, from 0)."""
@@ -66,16 +87,15 @@ class Rangefinder:
             return True
         return False
 
-    def cast(self, x: float, y: float, psi: float) -> np.ndarray:
+    def cast(self, x: float, y: float, psi: float, t: float = 0.0) -> np.ndarray:
         """True range of each sector (m; inf: nothing within range_m), noise-free: the
-        nearest of its rays."""
+        nearest of its rays; moving obstacles where they are at sim time t (s)."""
         R = self.range_m
         th = sector_bearing_enu(self._ray_deg, psi)
         dx, dy = np.cos(th), np.sin(th)
         best = np.full(len(th), np.inf)
-        E = self._edges
+        E, b, C = self._geometry(t)
         if len(E):
-            b = self._ebox
             near = (b[:, 0] <= x + R) & (b[:, 2] >= x - R) & (b[:, 1] <= y + R) & (b[:, 3] >= y - R)
             if near.any():
                 e = E[near]
@@ -87,7 +107,6 @@ class Rangefinder:
                     s = (ax[None] * dy[:, None] - ay[None] * dx[:, None]) / den   # (a x d) / (d x e)
                 ok = (den != 0.0) & (t >= 0.0) & (s >= 0.0) & (s <= 1.0)
                 best = np.minimum(best, np.where(ok, t, np.inf).min(axis=1))
-        C = self._circ
         if len(C):
             fx, fy = x - C[:, 0], y - C[:, 1]
             near = np.hypot(fx, fy) - C[:, 2] <= R
@@ -104,10 +123,10 @@ class Rangefinder:
         best[best > R] = np.inf
         return best.reshape(len(self.angles_deg), self.subrays).min(axis=1)
 
-    def scan(self, x: float, y: float, psi: float) -> list:
+    def scan(self, x: float, y: float, psi: float, t: float = 0.0) -> list:
         """The ranges a scan reports (m): noise on each return, drop-outs as NaN, inf
         where nothing is within range."""
-        r = self.cast(x, y, psi)
+        r = self.cast(x, y, psi, t)
         n = len(r)
         if self.noise_m > 0.0:
             hit = np.isfinite(r)
@@ -118,7 +137,8 @@ class Rangefinder:
 
     def message_fields(self, t_us: int, x: float, y: float, psi: float) -> tuple:
         """A scan as OBSTACLE_DISTANCE's fields (pymavlink's encode order), body FRD."""
-        return obstacle_distance_fields(t_us, self.scan(x, y, psi), self.min_m, self.range_m, self.increment_deg)
+        return obstacle_distance_fields(t_us, self.scan(x, y, psi, t_us / 1e6), self.min_m, self.range_m,
+                                        self.increment_deg)
 
     def wire_scan(self, t_us: int, x: float, y: float, psi: float):
         """A scan as the autopilot decodes it from the wire (`uqh-sitl run`): the
@@ -131,3 +151,17 @@ def senses(scn) -> bool:
     """The simulator runs the rangefinder for this scenario: it holds an obstacle the
     autopilot is not told about (a scenario with everything known flies as before)."""
     return bool(getattr(scn, "unknown", ()))
+
+
+def _edges_circles(shapes):
+    """(edges (n, 4): x1 y1 x2 y2, circles (m, 3): x y r) of Polygons and Circles."""
+    polys = [o for o in shapes if not isinstance(o, Circle)]
+    circles = [o for o in shapes if isinstance(o, Circle)]
+    edges = [np.hstack([v, np.roll(v, -1, axis=0)]) for v in (np.asarray(p.vertices, dtype=float) for p in polys)]
+    return (np.vstack(edges) if edges else np.zeros((0, 4)),
+            np.array([[c.center[0], c.center[1], c.radius] for c in circles], dtype=float).reshape(-1, 3))
+
+
+def _boxes(E):
+    return np.column_stack([np.minimum(E[:, 0], E[:, 2]), np.minimum(E[:, 1], E[:, 3]),
+                            np.maximum(E[:, 0], E[:, 2]), np.maximum(E[:, 1], E[:, 3])])
