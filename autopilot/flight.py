@@ -400,9 +400,9 @@ class FlightStack:
         if not so.update(m.t, m.x, m.y, m.psi):
             return
         shapes = so.shapes
-        if shapes is not self._sensed_in_safety:
-            self._sensed_in_safety = shapes
-            self.safety.set_obstacles(self.obstacles + (list(shapes) if so.cfg.safety else []))
+        if so.now_shapes is not self._sensed_in_safety:     # moving obstacles where they are now
+            self._sensed_in_safety = so.now_shapes
+            self.safety.set_obstacles(self.obstacles + (list(so.now_shapes) if so.cfg.safety else []))
         f = self.follower
         if not (so.cfg.plan and f.active and f.path is not None and shapes):
             return
@@ -424,6 +424,14 @@ class FlightStack:
         the speed it has, the turn first: a wide arc at speed into what made it re-plan,
         which the safety layer, seeing a demand away from it, does not stop); sp itself
         when neither applies."""
+        ev = self.sensed.evade(m.t, m.x, m.y, m.vx, m.vy)
+        if ev is not None:             # a moving obstacle about to run into it: out of its way
+            out = self._sp_range
+            for name in Setpoint.__slots__:
+                setattr(out, name, getattr(sp, name))
+            out.horizontal, out.vx_mps, out.vy_mps = VELOCITY, ev[0], ev[1]
+            out.speed_mps, out.accel_fwd_mps2 = math.hypot(*ev), 0.0
+            return out
         if sp.horizontal != COURSE:
             return sp
         cap = self.sensed.speed_cap(m.t, sp.course_rad, m.psi)

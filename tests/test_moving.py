@@ -209,3 +209,86 @@ def test_the_report_keeps_the_motion_and_measures_the_clearance_where_the_obstac
     drawn = float(World(scn.obstacles).clearance(res.xs, res.ys).min())
     assert summary["min_clearance_m"] == pytest.approx(moving) and abs(moving - drawn) > 1.0
     assert (tmp_path / "path.png").stat().st_size > 10000
+
+
+# -- 3. the database tracks a moving cluster; planning and the safety layer account for it ---------
+from autopilot.avoidance.obstacle_db import ObstacleDatabase, SensedObstacles  # noqa: E402
+from autopilot.common.messages import ProximityScan  # noqa: E402
+
+
+def _feed(db, rf, pose, t0, t1, dt=0.1):
+    """Scans of rf from pose(t) -> (x, y, psi) into db every dt from t0 to t1."""
+    t = t0
+    while t <= t1 + 1e-9:
+        x, y, psi = pose(t)
+        r = rf.scan(x, y, psi, t)
+        db.add_scan(t, x, y, psi, ProximityScan(t, tuple(rf.angles_deg.tolist()), tuple(r), rf.min_m, rf.range_m))
+        t = round(t + dt, 6)
+
+
+def test_the_tracker_estimates_a_crossing_obstacles_velocity():
+    walker = Circle((20.0, -10.0), 1.5)
+    rf = Rangefinder([walker], noise_m=0.05, motion={0: Motion(velocity_mps=(0.0, 2.5))})
+    db = ObstacleDatabase()
+    moving_at = None
+    for k in range(41):
+        _feed(db, rf, lambda t: (0.0, 0.0, 0.0), k * 0.1, k * 0.1)
+        if moving_at is None and db.tracker.moving(k * 0.1):
+            moving_at = k * 0.1
+    assert moving_at is not None and moving_at <= 3.6          # it has gone 3 m + twice its half-width
+    (tr,) = db.tracker.moving(4.0)
+    assert tr.vx_mps == pytest.approx(0.0, abs=0.3) and tr.vy_mps == pytest.approx(2.5, abs=0.3)
+    assert math.hypot(*(np.subtract(tr.predicted(4.0), (20.0, 0.0)))) < 1.5      # within its radius of its centre
+    # its shape: what was seen last, swept 4 s along its motion; the trail it left is gone
+    sh = db.shapes(4.0)
+    assert len(sh) == 1 and sh[0].contains(20.0, 0.0) and sh[0].contains(20.0, 9.5)
+    assert not sh[0].contains(20.0, -5.0)
+    assert db.now_shapes[0].contains(20.0, 0.0) and not db.now_shapes[0].contains(20.0, 7.0)
+
+
+def test_a_static_tree_flown_past_is_never_taken_as_moving():
+    rf = Rangefinder([Circle((40.0, 6.0), 2.5), Circle((70.0, -5.0), 1.0)], noise_m=0.05, dropout=0.01)
+    db = ObstacleDatabase()
+    seen = []
+    t = 0.0
+    while t <= 10.0:
+        _feed(db, rf, lambda t: (10.0 * t, 0.0, 0.0), t, t)
+        seen.append(len(db.tracker.moving(t)))
+        t = round(t + 0.1, 6)
+    assert len(db.tracker.tracks) >= 1 and max(seen) == 0
+
+
+def test_a_moving_obstacle_on_the_vehicles_way_is_evaded_and_a_passing_one_is_not():
+    so = SensedObstacles()
+    rf = Rangefinder([Circle((10.0, -9.0), 1.0)], motion={0: Motion(velocity_mps=(0.0, 2.5))})
+    _feed(so.db, rf, lambda t: (0.0, 0.0, 0.0), 0.0, 3.0)
+    assert so.db.tracker.moving(3.0)
+    # it will cross 10 m ahead of a vehicle flying east at 5 m/s: out of its way, west of its line
+    ev = so.evade(3.0, 0.0, 0.0, 5.0, 0.0)
+    assert ev is not None and ev[0] == pytest.approx(-so.cfg.evade_mps, abs=0.6) and abs(ev[1]) < 1.0
+    assert so.evade(3.0, 0.0, 0.0, 0.0, 0.0) is None            # holding: it passes 10 m away
+    assert so.evade(3.0, 0.0, 0.0, -5.0, 0.0) is None           # flying away from it
+
+
+def _crossing(y0, v, speed=5.0):
+    """A 2 m tree-sized obstacle going back and forth across the leg at x = 60 m, timed to
+    reach the leg about when the vehicle does (it flies there in 17 s at 5 m/s)."""
+    return parse_scenario({"start": [0, 0], "path": [[0, 0], [120, 0]], "speed": speed, "duration": 90,
+                           "obstacles": [{"circle": {"center": [60, y0], "radius": 2}, "known": False,
+                                          "path": [[60, y0], [60, -y0]], "speed_mps": v}]})
+
+
+@pytest.mark.flight
+@pytest.mark.parametrize("y0, v, clear_min", [(-51.4, 3.0, 2.0), (-38.0, 2.5, 1.0)])
+def test_an_obstacle_crossing_the_leg_is_tracked_and_kept_clear_of(y0, v, clear_min):
+    # before the tracker (the obstacle's points taken as static): a collision at 3 m/s, 0.32 m at 2.5 m/s
+    from uqh_sitl.evaluation.judge import judge_run
+    from uqh_sitl.runner.run import run_scenario
+    scn = _crossing(y0, v)
+    res = run_scenario(scn, seed=0)
+    ts = (np.arange(len(res.xs)) + 1) * 0.004
+    clear = float(World(scn.obstacles, motion=scn.motion).clearance(res.xs, res.ys, ts).min())
+    verdict = judge_run(res)
+    assert res.outcome.value == "goal_reached" and not res.collided and not verdict.collided
+    assert clear > clear_min, f"min clearance {clear:.2f} m"
+    assert verdict.min_clearance_m == pytest.approx(clear, abs=0.01)

@@ -529,7 +529,7 @@ def test_a_course_turned_back_from_the_motion_is_flown_as_a_velocity():
     fs = FlightStack()
     sp = Setpoint()
     sp.horizontal, sp.course_rad, sp.speed_mps = COURSE, math.radians(170.0), 3.0
-    m = types.SimpleNamespace(t=1.0, vx=8.0, vy=0.0, psi=0.0)
+    m = types.SimpleNamespace(t=1.0, x=0.0, y=0.0, vx=8.0, vy=0.0, psi=0.0)
     out = fs._range_limit(sp, m)
     assert out.horizontal == VELOCITY and out.vx_mps == pytest.approx(3.0 * math.cos(math.radians(170.0)))
     assert sp.horizontal == COURSE                       # guidance's own setpoint is left alone

@@ -28,6 +28,7 @@ import numpy as np
 from ..common.frames import sector_bearing_enu
 from ..common.geometry import Circle, Polygon, convex_hull
 from ..common.messages import OaDbItems
+from .tracking import TRACK_RADIUS_M, Tracker, blobs
 from .zones import SafetyZones
 
 LONE_RADIUS_M = 0.5      # a lone return: a circle this big, depth_m / 2 behind the return
@@ -49,6 +50,8 @@ class ObstacleDbConfig:
     flat_m: float = 0.75       # a cluster straying more than this from a line is split
     depth_m: float = 3.0       # obstacles are taken this deep behind the surface seen
     known_m: float = 1.0       # returns this close to a known fence are the fence's
+    predict_s: float = 4.0     # a moving cluster's shape is swept over this long of its motion
+    fresh_s: float = 0.3       # ... from the points seen this recently (not the trail it left)
 
 
 class ObstacleDatabase:
@@ -61,8 +64,10 @@ class ObstacleDatabase:
         self.history: list = []        # every point stored (ENU), up to HISTORY_MAX (reports)
         self._shapes_key = None
         self._shapes: list = []
+        self.now_shapes: list = []     # the shapes unswept (where moving obstacles are now): the safety layer's
         self._items_key = None
         self._items = None
+        self.tracker = Tracker()       # the compact blobs of each scan, tracked (tracking.py)
 
     def _alloc(self, n: int) -> None:
         self.p = np.zeros((n, 2))       # the points, ENU (m)
@@ -146,6 +151,7 @@ class ObstacleDatabase:
         changed = self._clear_passed(x, y, U, r, scan.max_m, math.radians(_increment(scan)) / 2.0)
         hit = np.isfinite(r) & (r <= scan.max_m)
         if not hit.any():
+            self.tracker.update(t, [])
             if changed:
                 self.version += 1
             return 0
@@ -155,6 +161,7 @@ class ObstacleDatabase:
         W = r[hit] * math.tan(math.radians(_increment(scan)) / 2.0)
         keep = ~self._near_known(P, W)
         P, Uh, W = P[keep], Uh[keep], W[keep]
+        self.tracker.update(t, blobs(P, np.nonzero(hit)[0][keep], r, scan.max_m, cfg.cluster_m, x, y))
         n = 0
         if len(P):
             occ = np.isfinite(self.t)
@@ -231,19 +238,62 @@ class ObstacleDatabase:
     # -- shapes ------------------------------------------------------------------------------
     def shapes(self, t: float) -> list:
         """The obstacles the live points make (Polygon / Circle, ENU), cached until the
-        store or the set of live points changes."""
+        store, the set of live points or a moving track changes. A cluster a moving
+        track is in (tracking.py) is made of the points seen last and swept over
+        predict_s of its motion (the planner's; `now_shapes` has them unswept); a cluster
+        of stale points along a moving track's past is its trail and is left out."""
         alive = self.alive(t)
-        key = (self.version, alive.tobytes())
+        moving = self.tracker.moving(t)
+        key = (self.version, alive.tobytes(), tuple((tr.id, tr.last, tr.vx_mps, tr.vy_mps) for tr in moving))
         if key == self._shapes_key:
             return self._shapes
         self._shapes_key = key
-        P, U, W = self.p[alive], self.u[alive], self.w[alive]
-        out = []
-        for comp in _clusters(P, self.cfg.cluster_m):
-            for piece in _split(P[comp], U[comp], W[comp], self.cfg.flat_m):
-                out.append(_shape(*piece, self.cfg.depth_m))
+        P, U, W, T = self.p[alive], self.u[alive], self.w[alive], self.t[alive]
+        cfg = self.cfg
+        out, now = [], []
+        for comp in _clusters(P, cfg.cluster_m):
+            tr = _track_of(P[comp], moving, cfg.cluster_m)
+            if tr is not None:      # moving: what was seen last, swept along its motion
+                fresh = comp[T[comp] >= tr.last[0] - cfg.fresh_s]
+                comp = fresh if len(fresh) else comp
+            elif moving and _trail(P[comp], T[comp], moving, cfg):
+                continue            # where a moving obstacle was: not an obstacle now
+            for piece in _split(P[comp], U[comp], W[comp], cfg.flat_m):
+                sh = _shape(*piece, cfg.depth_m)
+                now.append(sh)
+                out.append(sh if tr is None else _swept(sh, tr.vx_mps * cfg.predict_s, tr.vy_mps * cfg.predict_s))
         self._shapes = out
+        self.now_shapes = now if moving else out
         return out
+
+
+def _track_of(P: np.ndarray, moving: list, c: float):
+    """The moving track whose last centroid lies within c of a point of this cluster (a
+    blob's centroid lies among its points), or None."""
+    for tr in moving:
+        if float(np.hypot(P[:, 0] - tr.last[1], P[:, 1] - tr.last[2]).min()) < c:
+            return tr
+    return None
+
+
+def _trail(P: np.ndarray, T: np.ndarray, moving: list, cfg) -> bool:
+    """A cluster none of whose points was seen within fresh_s, all of them within
+    TRACK_RADIUS_M of the centroids a moving track had: the trail it left."""
+    for tr in moving:
+        if T.max() >= tr.last[0] - cfg.fresh_s:
+            continue
+        H = np.asarray(tr.hist, dtype=float)
+        d = np.hypot(P[:, 0:1] - H[:, 1][None], P[:, 1:2] - H[:, 2][None]).min(axis=1)
+        if float(d.max()) <= TRACK_RADIUS_M:
+            return True
+    return False
+
+
+def _swept(shape, dx: float, dy: float) -> Polygon:
+    """The convex hull of a shape and the same shape moved by (dx, dy): the room a moving
+    obstacle takes over the prediction horizon."""
+    v = [tuple(p) for p in shape.vertices]         # a circle's: its circumscribed octagon
+    return Polygon(tuple(convex_hull(v + [(x + dx, y + dy) for x, y in v])))
 
 
 def _clusters(P: np.ndarray, c: float) -> list:
@@ -349,6 +399,8 @@ class SensedConfig:
     reaction_s: float = 0.63      # the safety layer's reaction time
     cone_deg: float = 7.5         # the sectors this close to the course say how far it is clear
     hold_s: float = 1.0           # a scan older than this limits nothing
+    evade_s: float = 3.0          # a moving obstacle this close in time is evaded (SensedObstacles.evade)
+    evade_mps: float = 5.0        # ... at this speed, away from its line of travel
 
 
 class SensedObstacles:
@@ -363,6 +415,7 @@ class SensedObstacles:
         self._pending = None
         self._next_t = -math.inf
         self.shapes: list = []
+        self.now_shapes: list = []      # the shapes with moving obstacles where they are now (the safety layer's)
         self._checked = None            # (shapes, path) last checked for blocking
         self.replans = 0
         self._scan_enu = None           # (scan, ENU bearings, ranges with no-reading NaN) of the last scan
@@ -392,7 +445,34 @@ class SensedObstacles:
             return False
         self._next_t = t + 1.0 / self.cfg.rate_hz
         self.shapes = self.db.shapes(t)
+        self.now_shapes = self.db.now_shapes
         return True
+
+    def evade(self, t: float, x: float, y: float, vx: float, vy: float):
+        """A moving obstacle and the vehicle (at (x, y), flying (vx, vy)) about to meet:
+        the velocity (vx, vy) away from the obstacle's line of travel, on the vehicle's
+        side of it, at evade_mps; else None. They meet when, both flying on as they do,
+        they come closest within evade_s and nearer than the obstacle's half-width +
+        AVOID_MARGIN + 1 m."""
+        best = None
+        for tr in self.db.tracker.moving(t):
+            px, py = tr.predicted(t)
+            ox, oy = tr.vx_mps, tr.vy_mps
+            rx, ry, wx, wy = x - px, y - py, vx - ox, vy - oy
+            w2 = wx * wx + wy * wy
+            tc = -(rx * wx + ry * wy) / w2 if w2 > 1e-9 else 0.0
+            miss = math.hypot(rx + wx * tc, ry + wy * tc)
+            if not (0.0 < tc < self.cfg.evade_s and miss < tr.half_m + self.cfg.stop_margin_m + 1.0):
+                continue
+            o2 = ox * ox + oy * oy
+            s = (rx * ox + ry * oy) / o2
+            nx, ny = rx - ox * s, ry - oy * s                 # from its line to the vehicle
+            nn = math.hypot(nx, ny)
+            if nn < 1e-6:
+                nx, ny, nn = -oy, ox, math.sqrt(o2)           # on its line: to its left
+            if best is None or tc < best[0]:
+                best = (tc, self.cfg.evade_mps * nx / nn, self.cfg.evade_mps * ny / nn)
+        return None if best is None else best[1:]
 
     def blocked_at(self, pts, path_key) -> float | None:
         """When the polyline pts (from the vehicle on) cuts more than block_tol_m into a
