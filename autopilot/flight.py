@@ -422,8 +422,9 @@ class FlightStack:
         (a re-planned route that turns back) flown as the velocity it asks for, so that
         the velocity loop brakes the motion it has (the course loop turns the velocity at
         the speed it has, the turn first: a wide arc at speed into what made it re-plan,
-        which the safety layer, seeing a demand away from it, does not stop); sp itself
-        when neither applies."""
+        which the safety layer, seeing a demand away from it, does not stop); before
+        both, a moving obstacle about to meet the vehicle: the velocity out of its way
+        (SensedObstacles.evade); sp itself when none applies."""
         ev = self.sensed.evade(m.t, m.x, m.y, m.vx, m.vy)
         if ev is not None:             # a moving obstacle about to run into it: out of its way
             out = self._sp_range
