@@ -4,6 +4,8 @@ the same field flown with every obstacle known (uploaded as fences).
 
     python bench/sensed.py [--fields N] [--first SEED] [--speeds 3,5,10,15]
                            [--families forest,urban] [--workers W] [--out FILE.jsonl]
+    python bench/sensed.py ... --mixed SHARE     # a share of each field known (uploaded), the rest not
+    python bench/sensed.py ... --moving N        # N of each field's obstacles moving across the leg
     python bench/sensed.py --cost [REPEATS]
 
 Families (a 200 m leg east, obstacles in x 30..170, y -40..40, start and goal clear):
@@ -11,6 +13,12 @@ Families (a 200 m leg east, obstacles in x 30..170, y -40..40, start and goal cl
 - urban: 4-8 of boxes (5-20 m), L shapes and thin walls (1 m x 20-45 m, any angle), at
   least 15 m apart.
 A field whose goal the known-obstacle planner cannot reach is drawn again.
+--mixed SHARE: that share of each field's obstacles (seeded) is known, uploaded as fences,
+in the flight with the others unknown. --moving N: N of its obstacles (seeded; in urban
+fields the smallest ones, turned into 4 m boxes) go back and forth across the leg,
+from where they are to their mirror image across it, at 2-3 m/s, unknown (a fence
+cannot move); the flight they are compared with has the static ones known and the
+moving ones left out. The clearance is to where each obstacle is at each time.
 
 Per family and speed: success (goal reached and landed), collisions, the minimum
 clearance to the true outlines (min, 5th percentile), and the time to the goal (first
@@ -103,14 +111,54 @@ def field(family: str, seed: int):
     raise RuntimeError(f"no reachable {family} field for seed {seed}")
 
 
-def scenario(obs, speed: float, known: bool, noisy: bool = False):
+def variant_of(obs, family: str, seed: int, mixed: float = 0.0, moving: int = 0):
+    """(the obstacles, the indices known in the sensed flight, {index: (path, speed)} of
+    the moving ones) of a field's --mixed / --moving variant (seeded by the field)."""
+    rng = random.Random(f"{family}-{seed}-variant")
+    idx = list(range(len(obs)))
+    movers = {}
+    if moving:
+        far = [i for i in idx if abs(_centre(obs[i])[1]) >= 10.0]
+        far.sort(key=lambda i: (_size(obs[i]), i))
+        pick = rng.sample(far, min(moving, len(far))) if family == "forest" else far[:moving]
+        obs = list(obs)
+        for i in pick:
+            cx, cy = _centre(obs[i])
+            if family != "forest":
+                obs[i] = _rect(cx, cy, 4.0, 4.0)
+            movers[i] = ([[cx, cy], [cx, -cy]], round(rng.uniform(2.0, 3.0), 2))
+    rest = [i for i in idx if i not in movers]
+    known = set(rng.sample(rest, int(round(mixed * len(rest))))) if mixed else set()
+    return obs, known, movers
+
+
+def _centre(o):
+    if isinstance(o, Circle):
+        return tuple(o.center)
+    v = np.asarray(o.vertices)
+    return tuple(v.mean(axis=0).tolist())
+
+
+def _size(o) -> float:
+    c = _centre(o)
+    return o.radius if isinstance(o, Circle) else float(np.hypot(*(np.asarray(o.vertices) - c).T).max())
+
+
+def scenario(obs, speed: float, known: bool, noisy: bool = False, known_idx=(), movers=None):
+    """known: every static obstacle uploaded (the moving ones left out); else those of
+    known_idx uploaded, the others unknown, the movers moving."""
+    movers = movers or {}
     d = {"name": "sensed", "start": [0, 0], "path": [[0, 0], [LEG_M, 0]], "speed": speed,
          "duration": 60.0 + 3.0 * LEG_M / speed, "obstacles": []}
-    for o in obs:
+    for i, o in enumerate(obs):
+        if known and i in movers:
+            continue
         e = {"circle": {"center": list(o.center), "radius": o.radius}} if isinstance(o, Circle) \
             else {"polygon": [list(v) for v in o.vertices]}
-        if not known:
+        if not known and i not in known_idx:
             e["known"] = False
+        if not known and i in movers:
+            e["path"], e["speed_mps"] = movers[i]
         d["obstacles"].append(e)
     if noisy:
         d["noise"] = {"position": 0.1, "velocity": 0.05, "heading_deg": 0.5}
@@ -118,14 +166,16 @@ def scenario(obs, speed: float, known: bool, noisy: bool = False):
 
 
 def fly(job):
-    family, seed, speed, known, noisy = job
-    obs = field(family, seed)
-    scn = scenario(obs, speed, known, noisy)
+    family, seed, speed, known, noisy, mixed, moving = (job + (0.0, 0))[:7]
+    obs, known_idx, movers = variant_of(field(family, seed), family, seed, mixed, moving)
+    scn = scenario(obs, speed, known, noisy, known_idx, movers)
     c0 = time.process_time()
     res = run_scenario(scn, seed=seed)
-    clear = float(World(obs).clearance(res.xs, res.ys).min()) if res.xs else math.nan
-    return {"family": family, "seed": seed, "speed": speed, "known": known, "noisy": noisy,
-            "outcome": res.outcome.value, "collided": res.collided, "clearance_m": clear,
+    ts = (np.arange(len(res.xs)) + 1) * 0.004
+    clear = float(World(scn.obstacles, motion=scn.motion).clearance(res.xs, res.ys, ts).min()) \
+        if res.xs and scn.obstacles else math.nan
+    return {"family": family, "seed": seed, "speed": speed, "known": known, "noisy": noisy, "mixed": mixed,
+            "moving": moving, "outcome": res.outcome.value, "collided": res.collided, "clearance_m": clear,
             "goal_t_s": res.goal_t, "sim_s": res.sim_time_s, "cpu_s": time.process_time() - c0,
             "replans": res.sensed_replans, "n_obstacles": len(obs)}
 
@@ -183,6 +233,9 @@ def main():
     ap.add_argument("--speeds", default="3,5,10,15")
     ap.add_argument("--families", default="forest,urban")
     ap.add_argument("--noisy", action="store_true", help="noisy position, velocity and heading too")
+    ap.add_argument("--mixed", type=float, default=0.0, metavar="SHARE",
+                    help="this share of each field's obstacles known (uploaded), the rest unknown")
+    ap.add_argument("--moving", type=int, default=0, metavar="N", help="N obstacles of each field moving")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", help="append one JSON line per flight")
     ap.add_argument("--cost", nargs="?", const=5, type=int, metavar="REPEATS")
@@ -191,7 +244,9 @@ def main():
         cost(a.cost)
         return
     speeds = [float(v) for v in a.speeds.split(",")]
-    jobs = [(fam, seed, v, known, a.noisy) for fam in a.families.split(",") for v in speeds
+    if not 0.0 <= a.mixed <= 1.0 or a.moving < 0:
+        ap.exit(2, f"sensed.py: --mixed {a.mixed:g} must be within 0..1 and --moving {a.moving} >= 0\n")
+    jobs = [(fam, seed, v, known, a.noisy, a.mixed, a.moving) for fam in a.families.split(",") for v in speeds
             for seed in range(a.first, a.first + a.fields) for known in (False, True)]
     rows = []
     t0 = time.perf_counter()
