@@ -25,9 +25,10 @@ TRACK_SPAN_S = 0.5       # ... once they span this long
 TRACK_MIN_N = 5          # ... and are this many
 TRACK_LOST_S = 1.0       # a track without a blob this long is dropped
 MOVING_MIN_MPS = 1.0     # slower: taken as static (a centroid wanders as the view changes)
-TRACK_TRAVEL_M = 3.0     # ... and a track must have gone this far, + twice the largest half-width
+TRACK_TRAVEL_M = 2.0     # ... and a track must have gone this far, + twice the largest half-width
                          # its blobs had, from where it was first seen (a static obstacle's centre
-                         # estimate wanders as the side seen turns: 3.3 m past a 2.5 m tree 3.5 m off)
+                         # estimate wanders as the side seen turns: 3.3 m past a 2.5 m tree 3.5 m off;
+                         # travel - 2 half-widths <= 0.94 m over 24 static bench flights)
 MOVING_MAX_MPS = 5.0     # faster: not a motion (a track that jumped between two obstacles)
 
 
