@@ -68,6 +68,7 @@ class FlightStatus:
     battery: BatteryState | None  # the simulator's battery measurement, if it sends one
     imu: ImuSample | None       # the simulator's IMU sample, if it sends one
     proximity: object = None    # the last proximity scan (common.messages.ProximityScan), if any
+    oa_db: object = None        # the obstacle database's live points (common.messages.OaDbItems), if sensing
 
     @property
     def armed(self) -> bool:
@@ -241,7 +242,7 @@ class FlightStack:
                 snapshot_of(nav), nav.m, nav.seq.completed, nav.cfg.takeoff_alt_m,
                 _copy(self.guidance.status), _copy(self.guidance.sp), _copy(self.control.status), self.pwm,
                 bool(self.obstacles), self.avoiding, self.safety_acting, self.battery, self.imu,
-                self.sensed.scan)
+                self.sensed.scan, self.sensed.db.items(self.t) if self._sensing and self.t is not None else None)
         return st
 
     # -- configuration ---------------------------------------------------------------------
@@ -399,9 +400,9 @@ class FlightStack:
         if not so.update(m.t, m.x, m.y, m.psi):
             return
         shapes = so.shapes
-        if shapes is not self._sensed_in_safety:
-            self._sensed_in_safety = shapes
-            self.safety.set_obstacles(self.obstacles + (list(shapes) if so.cfg.safety else []))
+        if so.now_shapes is not self._sensed_in_safety:     # moving obstacles where they are now
+            self._sensed_in_safety = so.now_shapes
+            self.safety.set_obstacles(self.obstacles + (list(so.now_shapes) if so.cfg.safety else []))
         f = self.follower
         if not (so.cfg.plan and f.active and f.path is not None and shapes):
             return
@@ -421,8 +422,17 @@ class FlightStack:
         (a re-planned route that turns back) flown as the velocity it asks for, so that
         the velocity loop brakes the motion it has (the course loop turns the velocity at
         the speed it has, the turn first: a wide arc at speed into what made it re-plan,
-        which the safety layer, seeing a demand away from it, does not stop); sp itself
-        when neither applies."""
+        which the safety layer, seeing a demand away from it, does not stop); before
+        both, a moving obstacle about to meet the vehicle: the velocity out of its way
+        (SensedObstacles.evade); sp itself when none applies."""
+        ev = self.sensed.evade(m.t, m.x, m.y, m.vx, m.vy)
+        if ev is not None:             # a moving obstacle about to run into it: out of its way
+            out = self._sp_range
+            for name in Setpoint.__slots__:
+                setattr(out, name, getattr(sp, name))
+            out.horizontal, out.vx_mps, out.vy_mps = VELOCITY, ev[0], ev[1]
+            out.speed_mps, out.accel_fwd_mps2 = math.hypot(*ev), 0.0
+            return out
         if sp.horizontal != COURSE:
             return sp
         cap = self.sensed.speed_cap(m.t, sp.course_rad, m.psi)
