@@ -33,6 +33,7 @@ core first, as one vehicle), and its ground station the others.
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import socket
@@ -197,6 +198,34 @@ def world_groups(scenarios) -> list[str]:
     return [f"copies-{keys.index(k) + 1}" if keys.count(k) > 1 else "" for k in keys]
 
 
+def overlapping_starts(scenarios, groups) -> str | None:
+    """Two vehicles of different scenarios that would stand closer than their two bodies
+    at the start (in the shared world that is a crash at t = 0, before anything flies):
+    the problem in one line, else None. Copies of one scenario start on one spot on
+    purpose and are never checked against each other."""
+    from uqh_sitl.api import ScenarioError, body_radius_m, load_scenario
+    try:
+        scns = [load_scenario(s) for s in scenarios]
+    except (ScenarioError, OSError):
+        return None                  # (the command line reports a bad scenario itself)
+    home0 = scns[0].home
+    pts = []
+    for scn in scns:
+        off = home_offset(scn.home, home0)
+        pts.append((scn.start[0] + off[0], scn.start[1] + off[1]))
+    gap = 2 * body_radius_m()
+    for i in range(len(pts)):
+        for j in range(i + 1, len(pts)):
+            if groups[i] and groups[i] == groups[j]:
+                continue
+            d = math.hypot(pts[i][0] - pts[j][0], pts[i][1] - pts[j][1])
+            if d < gap:
+                return (f"vehicles {i + 1} ({scns[i].name}) and {j + 1} ({scns[j].name}) start {d:.2f} m apart, "
+                        f"closer than their bodies ({gap:.2f} m): in one world that is a crash at t = 0; "
+                        f"give one of them another start or home")
+    return None
+
+
 class WorldHub:
     """The fleet's one world: a `uqh-sitl world` process (uqh_sitl.api.world_command) on a
     free loopback port; stopped on every way out."""
@@ -257,6 +286,10 @@ def fly_fleet(scenarios, out: Path, count: int, first: int, speed: str = "max", 
     cores = sorted(os.sched_getaffinity(0))
     fleet = [Vehicle(i + 1, first + i, out / f"vehicle-{i + 1}") for i in range(count)]
     groups = world_groups(scenarios)
+    clash = overlapping_starts(scenarios, groups)
+    if clash is not None:
+        print(f"uqh-gcs: error: {clash}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     wall0 = time.perf_counter()
     try:
         hub = WorldHub(count)

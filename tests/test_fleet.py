@@ -442,3 +442,23 @@ def test_three_vehicles_on_three_scenarios_in_one_world_two_crash_one_watcher_he
     for i in range(3):
         seen_t = _systems(out / f"vehicle-{i + 1}" / "flight.tlog")
         assert set(seen_t) == {(k + i + 1, 1)}, seen_t      # each ground station heard its own vehicle only
+
+
+def test_different_scenarios_that_start_on_one_spot_are_refused_before_anything_starts(gcs_main, monkeypatch,
+                                                                                        tmp_path):
+    """paper-1 and paper-2 both start at (5, 20): in one world that is a crash at t = 0, so
+    the fleet says so in one line (exit 2) instead of flying it; copies of one scenario
+    and vehicles 1 m apart are flown."""
+    started = []
+    monkeypatch.setattr(fleet.subprocess, "Popen", lambda *a, **k: started.append(a))
+    out = tmp_path / "out"
+    rc, so, err = gcs_main("fly", "paper-1", "paper-2", "--out", str(out), "--instance", "90")
+    lines = err.strip().splitlines()
+    assert rc == 2 and so == "" and len(lines) == 1, err
+    assert "vehicles 1 (paper-1) and 2 (paper-2) start 0.00 m apart" in lines[0]
+    assert started == [] and not out.exists()
+    near = tmp_path / "near.yaml"
+    near.write_text("start: [5, 21]\npath: [[5, 21], [60, 21]]\n")
+    groups = fleet.world_groups(["paper-1", str(near)])
+    assert fleet.overlapping_starts(["paper-1", str(near)], groups) is None          # 1 m apart
+    assert fleet.overlapping_starts(["paper-1", "paper-1"], fleet.world_groups(["paper-1"] * 2)) is None
