@@ -153,7 +153,7 @@ def test_a_moving_obstacle_is_parsed_with_its_motion_and_stays_unknown():
     ({"known": False, "path": [[1, 2], [1, 2]], "speed_mps": 1}, "obstacles[0].path: its two points are the same"),
     ({"known": False, "velocity_mps": [1, 0], "speed_mps": 1},
      "obstacles[0].velocity_mps: give velocity_mps, or path and speed_mps, not both"),
-    ({"known": False, "velocity_mps": "fast"}, "obstacles[0].velocity_mps: expected [x, y] in metres"),
+    ({"known": False, "velocity_mps": "fast"}, "obstacles[0].velocity_mps: expected [x, y] in m/s"),
 ])
 def test_a_moving_obstacle_is_validated_with_one_line_naming_the_key(entry, msg):
     with pytest.raises(ScenarioError) as e:

@@ -121,9 +121,9 @@ def _waypoint(v, key):
     return _point(v, key), None, None
 
 
-def _point(v, key):
+def _point(v, key, unit="metres"):
     if not isinstance(v, (list, tuple)) or len(v) != 2:
-        raise ScenarioError(f"{key}: expected [x, y] in metres, got {v!r}")
+        raise ScenarioError(f"{key}: expected [x, y] in {unit}, got {v!r}")
     return (_num(v[0], f"{key}[0]"), _num(v[1], f"{key}[1]"))
 
 
@@ -149,7 +149,7 @@ def _motion(m: dict, key: str, shape, unknown: bool) -> Motion:
     if "velocity_mps" in m:
         if set(m) != {"velocity_mps"}:
             raise ScenarioError(f"{key}.velocity_mps: give velocity_mps, or path and speed_mps, not both")
-        vx, vy = _point(m["velocity_mps"], f"{key}.velocity_mps")
+        vx, vy = _point(m["velocity_mps"], f"{key}.velocity_mps", "m/s")
         if math.hypot(vx, vy) > MAX_SPEED_MPS:
             raise ScenarioError(f"{key}.velocity_mps: {math.hypot(vx, vy):g} m/s is faster than "
                                 f"{MAX_SPEED_MPS:g} m/s")
