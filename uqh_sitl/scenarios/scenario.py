@@ -234,7 +234,7 @@ def parse_scenario(data, name: str = "scenario", source: str = "") -> Scenario:
     s.motion = {i: _motion(m, f"obstacles[{i}]", s.obstacles[i], i in unknown) for i, m in moves.items()}
     if "wind" in data:
         w = _mapping(data["wind"], "wind", {"mean", "gust_std", "gust_tau"})
-        s.wind_mean = _point(w.get("mean", [0, 0]), "wind.mean")
+        s.wind_mean = _point(w.get("mean", [0, 0]), "wind.mean", "m/s")
         s.gust_std = _num(w.get("gust_std", 0.0), "wind.gust_std", 0.0)
         s.gust_tau = _num(w.get("gust_tau", 2.0), "wind.gust_tau", 0.0, lo_open=True)
     if "noise" in data:
