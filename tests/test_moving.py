@@ -292,3 +292,29 @@ def test_an_obstacle_crossing_the_leg_is_tracked_and_kept_clear_of(y0, v, clear_
     assert res.outcome.value == "goal_reached" and not res.collided and not verdict.collided
     assert clear > clear_min, f"min clearance {clear:.2f} m"
     assert verdict.min_clearance_m == pytest.approx(clear, abs=0.01)
+
+
+@pytest.mark.flight
+@pytest.mark.xfail(strict=True, reason="issue 16, open: a mover crossing the first leg beside a fence is "
+                                       "dodged on the side it moves to; collision at 12.8 s, 0.20 m")
+def test_a_3d_mission_with_a_mover_crossing_beside_a_fence_is_flown_without_contact():
+    """A user's mission (the lead's own, 2026-12-22): 5 waypoints at 6-22 m and 4-11 m/s with a
+    reversal, wind, a fence 15 m north of the first leg and a 2 m obstacle crossing that leg
+    northwards at 2.5 m/s, another going back and forth over the third. Before the fix the
+    vehicle turns north (towards the fence, the way the mover goes) and the mover runs into
+    it at (35, 8)."""
+    from uqh_sitl.evaluation.judge import judge_run
+    from uqh_sitl.runner.run import run_scenario
+    scn = parse_scenario({
+        "start": [0, 0],
+        "path": [{"xy": [0, 0], "alt": 8, "speed": 6}, {"xy": [70, 0], "alt": 22, "speed": 9},
+                 {"xy": [70, 40], "alt": 6, "speed": 4}, {"xy": [10, 40], "alt": 15, "speed": 11},
+                 {"xy": [60, 42], "alt": 12, "speed": 7}],
+        "obstacles": [{"circle": {"center": [35, -25], "radius": 2}, "known": False, "velocity_mps": [0, 2.5]},
+                      {"polygon": [[30, 15], [45, 15], [45, 22], [30, 22]]},
+                      {"circle": {"center": [40, 55], "radius": 3}, "known": False,
+                       "path": [[40, 55], [40, 30]], "speed_mps": 2}],
+        "wind": {"mean": [2, -1], "gust_std": 0.5}})
+    res = run_scenario(scn, seed=0)
+    verdict = judge_run(res)
+    assert not res.collided and not verdict.collided and res.outcome.value == "goal_reached"
