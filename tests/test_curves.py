@@ -204,6 +204,7 @@ def fly(v, items, max_s, until_seq=None, fence=None):
         track.append((v.t, *v.pos))
         for m in v.take("MISSION_ITEM_REACHED"):
             reached.append((m.seq, v.t, v.pos))
+        v.inbox.clear()         # nothing else is read: a growing inbox made each take() slower (O(n^2))
         if (not nav.armed and v.t > 5) or (until_seq is not None and reached and reached[-1][0] >= until_seq):
             break
     return track, reached

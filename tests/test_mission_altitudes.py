@@ -247,6 +247,7 @@ def test_a_mission_with_altitude_0_waypoints_flies_the_altitudes_arducopter_woul
             low = min(low, v.pos[2])
         for m in v.take("MISSION_ITEM_REACHED"):
             at[m.seq] = v.pos
+        v.inbox.clear()         # nothing else is read (a growing inbox makes each take() slower)
         if not nav.armed:
             break
     assert sorted(at) == [1, 2, 3, 4, 5, 6, 7, 8]
@@ -282,6 +283,7 @@ def test_a_mission_of_the_shape_of_arducopters_navtest_flies_every_item_at_its_a
         for m in v.take("MISSION_ITEM_REACHED"):
             at[m.seq] = v.pos
             order.append(m.seq)
+        v.inbox.clear()         # nothing else is read (a growing inbox makes each take() slower)
         if 1 in at and 19 not in at:
             low = min(low, v.pos[2])
             fast = max(fast, math.hypot(float(v.plant.s[3]), float(v.plant.s[4])))

@@ -81,8 +81,10 @@ class Vehicle:
 
     def take(self, mtype, cond=None):
         """Remove and return the received messages of a type (and condition)."""
-        got = [m for m in self.inbox if m.get_type() == mtype and (cond is None or cond(m))]
-        self.inbox = [m for m in self.inbox if m not in got]
+        got, keep = [], []
+        for m in self.inbox:        # one pass (`m not in got` compared whole messages)
+            (got if m.get_type() == mtype and (cond is None or cond(m)) else keep).append(m)
+        self.inbox = keep
         return got
 
     def last(self, mtype):
