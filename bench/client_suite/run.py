@@ -13,8 +13,9 @@ What is replaced, and nothing else (bench/client_suite/shim/):
 - `collections.MutableMapping`, which dronekit 2.9.2 still uses (gone in 3.10).
 The suite was written for ArduCopter 3.3: its THR_MIN became MOT_SPIN_MIN in 3.5, so the
 copy run here says MOT_SPIN_MIN. Tests whose expectations are ArduCopter 3.3's and that
-ArduCopter 4.x SITL fails in the same way are listed in KNOWN with the reason; the result
-line says which failures are those and which are not.
+ArduCopter 4.x SITL fails in the same way (and one that depends on how soon home is set
+after boot) are listed in KNOWN with the reason; the result line says which failures are
+those and which are not.
 """
 from __future__ import annotations
 
@@ -39,8 +40,9 @@ KNOWN = {
     "test_channels.py::test_timeout": "reads RC_CHANNELS_RAW, which ArduPilot 4.x sends only on a MAVLink 1 link "
                                       "(GCS_MAVLINK::send_rc_channels_raw; dronekit issue #900); uqh, as 4.x by "
                                       "default, talks MAVLink 2 and sends RC_CHANNELS",
-    "test_waypoints.py::test_parameter": "asserts home is unknown just after connecting, as 3.3 was while its EKF "
-                                         "converged; uqh (and 4.x once its origin is set) sends HOME_POSITION",
+    "test_waypoints.py::test_parameter": "asserts home is unknown just after connecting: ArduCopter sets it once "
+                                         "its EKF has an origin, seconds after boot; uqh has it at once and "
+                                         "sends HOME_POSITION (boot timing, not a 4.x difference)",
     "test_12.py::test_timeout": "compares THR_MIN + 10 (3.3: an integer) in float64; for the float MOT_SPIN_MIN "
                                 "the float32 of the wire can never equal it (10.1499996 != 10.15000000596)",
 }
@@ -86,8 +88,8 @@ def main(argv=None) -> int:
             why = known(nodeid) if res == "FAIL" else ""
             print(f"{res:4s} {t:6.1f} s  {nodeid:55s} {('[as 4.x] ' + why) if why else msg}")
         n_pass = sum(r[1] == "pass" for r in rows)
-        print(f"\n{len(rows)} tests: {n_pass} pass, {len(rows) - n_pass - len(unexpected)} fail as on ArduCopter "
-              f"4.x (listed), {len(unexpected)} other failures")
+        print(f"\n{len(rows)} tests: {n_pass} pass, {len(rows) - n_pass - len(unexpected)} fail for the listed "
+              f"reasons, {len(unexpected)} other failures")
         return 1 if unexpected else 0
     finally:
         if not a.keep:
