@@ -86,7 +86,7 @@ def main(argv=None) -> int:
         unexpected = [r for r in rows if r[1] == "FAIL" and not known(r[0])]
         for nodeid, res, msg, t in rows:
             why = known(nodeid) if res == "FAIL" else ""
-            print(f"{res:4s} {t:6.1f} s  {nodeid:55s} {('[as 4.x] ' + why) if why else msg}")
+            print(f"{res:4s} {t:6.1f} s  {nodeid:55s} {('[listed] ' + why) if why else msg}")
         n_pass = sum(r[1] == "pass" for r in rows)
         print(f"\n{len(rows)} tests: {n_pass} pass, {len(rows) - n_pass - len(unexpected)} fail for the listed "
               f"reasons, {len(unexpected)} other failures")
