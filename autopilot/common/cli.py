@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import enum
 import re
+import signal
 import sys
 
 EXIT_OK = 0            # the job was done (a flight: goal reached and landed)
@@ -89,3 +90,13 @@ def sim_port(instance: int) -> int:
 def gcs_ports(instance: int) -> tuple:
     """The ground-station links' default ports of an instance."""
     return tuple(p + INSTANCE_STEP * instance for p in GCS_PORTS)
+
+
+def stop_on_signals(loop) -> None:
+    """SIGTERM and SIGINT end a process's main loop cleanly: they set `loop.running`
+    False (the autopilot, the simulator, the world hub), which then prints its counters
+    and exits 0."""
+    def stop(*_):
+        loop.running = False
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)

@@ -10,13 +10,12 @@ from __future__ import annotations
 import hashlib
 import os
 import select
-import signal
 import sys
 import time
 
 import yaml
 
-from ..common.cli import EXIT_BAD_INPUT, OneLineParser, check_instance, gcs_ports, sim_port
+from ..common.cli import EXIT_BAD_INPUT, OneLineParser, check_instance, gcs_ports, sim_port, stop_on_signals
 from ..flight import FlightStack
 from ..mavlink.links import LinkError, UdpLink, open_link
 from ..mavlink.simlink import lockstep_core
@@ -334,10 +333,7 @@ def main(argv=None) -> int:
         print(f"uqh-autopilot: error: --params {args.params}: not valid YAML{at}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
-    def stop(*_):
-        ap.running = False
-    signal.signal(signal.SIGTERM, stop)
-    signal.signal(signal.SIGINT, stop)
+    stop_on_signals(ap)
     stored = f"storage {ap.storage_dir}" if ap.storage_dir else "no storage"
     print(f"uqh-autopilot: system {ap.server.sysid}, sim {args.sim}, gcs {', '.join(g.url for g in ap.gcs)}, "
           f"{stored}", flush=True)

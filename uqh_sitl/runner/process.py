@@ -20,12 +20,12 @@ import math
 import os
 import re
 import select
-import signal
 import socket
 import sys
 import time
 
-from autopilot.common.cli import EXIT_BAD_INPUT, EXIT_NOT_REACHED, EXIT_OK, OneLineParser, check_instance, sim_port
+from autopilot.common.cli import (EXIT_BAD_INPUT, EXIT_NOT_REACHED, EXIT_OK, OneLineParser, check_instance, sim_port,
+                                  stop_on_signals)
 from autopilot.mavlink.dialect import mav
 from autopilot.mavlink.simlink import ARMED, ID_ACT, FastCodec, PackCounter, lockstep_core
 from autopilot.mavlink.links import LinkError, UdpLink
@@ -413,10 +413,7 @@ def main(argv=None) -> int:
         print(f"uqh-sitl: error: {e}", file=sys.stderr)
         return 2
 
-    def stop(*_):
-        sim.running = False
-    signal.signal(signal.SIGTERM, stop)
-    signal.signal(signal.SIGINT, stop)
+    stop_on_signals(sim)
     print(f"uqh-sitl: autopilot {args.autopilot}, speed {args.speed}"
           + (f", on core {core} (as the autopilot; --cpu or UQH_AUTOPIN=0 to choose)" if core is not None else ""),
           flush=True)

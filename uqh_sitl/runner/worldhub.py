@@ -9,12 +9,11 @@ left (or on SIGTERM / Ctrl-C), printing one line per member.
 from __future__ import annotations
 
 import select
-import signal
 import socket
 import sys
 import time
 
-from autopilot.common.cli import EXIT_BAD_INPUT, EXIT_OK, OneLineParser
+from autopilot.common.cli import EXIT_BAD_INPUT, EXIT_OK, OneLineParser, stop_on_signals
 
 from ..world.shared import ACK, MAGIC, STEP, SharedWorld, decode_join
 
@@ -151,10 +150,7 @@ def main(argv=None) -> int:
         print(f"uqh-sitl world: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
-    def stop(*_):
-        hub.running = False
-    signal.signal(signal.SIGTERM, stop)
-    signal.signal(signal.SIGINT, stop)
+    stop_on_signals(hub)
     host, port = hub.address[:2]
     print(f"uqh-sitl world: listening on {host}:{port} for {args.vehicles} vehicles", flush=True)
     try:
